@@ -1,0 +1,28 @@
+# The two commands: `make train` (default job on the built-in data) and `make test`.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup test lint train bench clean
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[test]'
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+test: $(STAMP)
+	WANDB_MODE=offline $(PY) -m pytest $(PYTEST_ARGS)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check src tests benchmarks scripts train.py
+	$(VENV)/bin/ruff format --check src tests benchmarks scripts train.py
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_camera.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,113 @@
+"""Export a learned axisymmetric camera to OpenCV's fisheye model (``cv2.fisheye``).
+
+OpenCV's fisheye model maps a ray at angle ``theta`` from the axis to the distorted radius
+``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)`` and then to pixels with
+``K``. In the axisymmetric model a ray at angle ``theta`` lands at radius ``w(theta)`` of the XY
+plane, and ``u = r_x (x - o_x)``. With ``theta_d = s w`` both are the same map, so
+
+    ``s w(theta) - k1 theta^3 - k2 theta^5 - k3 theta^7 - k4 theta^9 = theta``
+
+is linear in ``(s, k1..k4)``: a least-squares fit over the lens's angle range. Then, in pixels of a
+``W x H`` image, ``fx = r_x W / (2 s)``, ``cx = (1 - r_x o_x) W / 2 - 0.5`` (OpenCV pixel centres at
+integers) and likewise for y. The fit's quality is reported as the max ray-angle error between the
+exported OpenCV model and the axisymmetric surface over the image circle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from depth360.cameras.axisymmetric import AxisymmetricCamera
+from depth360.cameras.lenses import Lens, normalised_to_pixel_K
+
+
+@dataclass
+class OpenCVFisheye:
+    """One lens in OpenCV fisheye form (pixel units) with the fit's error."""
+
+    K: torch.Tensor  # (3, 3) float64
+    D: torch.Tensor  # (4,) float64
+    image_size: tuple[int, int]  # (H, W)
+    max_theta_deg: float  # largest ray angle the fit covers
+    max_error_deg: float  # max ray-angle error of the fit over [0, max_theta]
+    rms_error_deg: float
+
+    def to_lens(self) -> Lens:
+        h, w = self.image_size
+        return Lens.opencv_fisheye(self.K, self.D, h, w, fov_deg=2 * self.max_theta_deg)
+
+    def to_dict(self) -> dict:
+        return {
+            "model": "opencv_fisheye",
+            "image_height": self.image_size[0],
+            "image_width": self.image_size[1],
+            "K": self.K.tolist(),
+            "D": self.D.tolist(),
+            "max_theta_deg": self.max_theta_deg,
+            "max_error_deg": self.max_error_deg,
+            "rms_error_deg": self.rms_error_deg,
+        }
+
+
+def _image_max_w(camera: AxisymmetricCamera, height: int, width: int) -> float:
+    """Largest XY radius over the image square (capped at the rim)."""
+    corners = torch.tensor([[-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]], dtype=torch.float64)
+    xy = corners / camera.r.to(torch.float64) + camera.o.to(torch.float64)
+    return min(1.0, float(torch.linalg.vector_norm(xy, dim=-1).max()))
+
+
+def to_opencv_fisheye(
+    camera: AxisymmetricCamera,
+    image_size: tuple[int, int],
+    *,
+    max_theta_deg: float = 89.5,
+    n_samples: int = 2000,
+) -> list[OpenCVFisheye]:
+    """Fit OpenCV fisheye ``(K, D)`` to each camera of the batch (e.g. ``[front, back]``).
+
+    Args:
+        camera: batch of axisymmetric cameras.
+        image_size: ``(H, W)`` of the lens image in pixels (128 x 128 for one GS lens).
+        max_theta_deg: upper bound of the fitted angle range (OpenCV divides by Z, so 90 degrees
+            exactly is excluded); the range also stops where the image ends.
+        n_samples: angle samples of the fit and of the error.
+    """
+    height, width = image_size
+    out = []
+    for i in range(camera.batch_size):
+        cam = camera[i].to(torch.float64).with_lookup("active")
+        w_img = _image_max_w(cam, height, width)
+        w = torch.linspace(0.0, w_img, n_samples + 1, dtype=torch.float64)[1:].unsqueeze(0)
+        theta = cam.ray_angle(w).squeeze(0)
+        keep = theta <= math.radians(max_theta_deg)
+        w, theta = w.squeeze(0)[keep], theta[keep]
+        if theta.numel() < 10:
+            raise ValueError("camera: too few rays below max_theta_deg to fit an OpenCV fisheye model")
+        A = torch.stack([w, -(theta**3), -(theta**5), -(theta**7), -(theta**9)], dim=1)
+        # Weight rows by dtheta/dw so the residual approximates an angle error.
+        dtheta = torch.gradient(theta, spacing=(w,))[0].abs().clamp_min(1e-6)
+        scale = 1.0 / (1.0 + dtheta)
+        sol = torch.linalg.lstsq(A * scale[:, None], (theta * scale)[:, None]).solution.squeeze(1)
+        s, k = float(sol[0]), sol[1:].clone()
+        lens_like = Lens("kannala_brandt", 1.0, 1.0, k=tuple(float(c) for c in k), fov_deg=179.0)
+        theta_cv, ok = lens_like.theta(s * w)
+        err = torch.rad2deg((theta_cv - theta).abs())
+        err = torch.where(ok, err, torch.full_like(err, 180.0))
+        rx, ry = (float(c) for c in cam.r[0])
+        ox, oy = (float(c) for c in cam.o[0])
+        # Normalised focal lengths: u = r_x (theta_d cos(phi) / s - o_x).
+        K = normalised_to_pixel_K(rx / s, ry / s, -rx * ox, -ry * oy, height, width)
+        out.append(
+            OpenCVFisheye(
+                K=K,
+                D=k,
+                image_size=(height, width),
+                max_theta_deg=float(torch.rad2deg(theta.max())),
+                max_error_deg=float(err.max()),
+                rms_error_deg=float(err.pow(2).mean().sqrt()),
+            )
+        )
+    return out

@@ -1,0 +1,79 @@
+"""The robot footprint: floor points under the robot's past and future positions (J_fcl).
+
+``Q_foot`` is a disc of floor points (diameter 0.5 m, 1400 points, NOTES §1) placed at the robot
+positions within +-M_r steps of frame A, expressed in robot frame A. Projected through a camera it
+gives the sparse GT depth ``D_bar`` of eq. (dabar) and its mask ``M_f``: where several points fall
+in one pixel the nearest (smallest Z) wins.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from depth360.cameras.base import CameraModel, uv_to_pixel_index
+from depth360.geometry.transforms import transform_points
+from depth360.geometry.unicycle import se2_to_matrix
+from depth360.utils.checks import check_shape
+
+
+def footprint_disc(
+    diameter: float = 0.5, n_points: int = 1400, *, dtype: torch.dtype = torch.float32
+) -> torch.Tensor:
+    """``(n_points, 3)`` points filling a floor disc uniformly (a Fermat / sunflower spiral).
+
+    Deterministic, so the sparse GT depth is reproducible; z = 0 (the floor) in the robot frame.
+    """
+    if diameter <= 0 or n_points <= 0:
+        raise ValueError(f"diameter, n_points: expected positive, got {diameter}, {n_points}")
+    i = torch.arange(n_points, dtype=torch.float64) + 0.5
+    radius = 0.5 * diameter * torch.sqrt(i / n_points)
+    angle = i * math.pi * (3.0 - math.sqrt(5.0))
+    pts = torch.stack([radius * torch.cos(angle), radius * torch.sin(angle), torch.zeros_like(radius)], dim=-1)
+    return pts.to(dtype)
+
+
+def footprint_points(poses: torch.Tensor, disc: torch.Tensor) -> torch.Tensor:
+    """Footprint discs at planar robot poses.
+
+    Args:
+        poses: ``(B, K, 3)`` poses ``(x, y, yaw)`` in robot frame A (e.g. steps -M_r..M_r).
+        disc: ``(P, 3)`` footprint disc (:func:`footprint_disc`).
+
+    Returns:
+        ``(B, 3, K * P)`` points in robot frame A.
+    """
+    check_shape("poses", poses, ("B", "K", 3))
+    check_shape("disc", disc, ("P", 3))
+    T = se2_to_matrix(poses)  # (B, K, 4, 4)
+    pts = T[..., :3, :3] @ disc.T.to(poses.dtype) + T[..., :3, 3:]  # (B, K, 3, P)
+    return pts.permute(0, 2, 1, 3).reshape(poses.shape[0], 3, -1)
+
+
+def sparse_depth(
+    camera: CameraModel, points: torch.Tensor, height: int, width: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rasterise camera-frame points into a sparse Z-depth map, nearest point per pixel.
+
+    Args:
+        camera: camera of the target image (batch ``B``).
+        points: ``(B, 3, N)`` camera-frame points.
+
+    Returns:
+        depth ``(B, 1, H, W)`` (0 where empty) and mask ``(B, 1, H, W)`` bool (``M_f``).
+    """
+    check_shape("points", points, (camera.batch_size, 3, "N"))
+    b = points.shape[0]
+    uv, valid = camera.project(points.unsqueeze(-1))  # (B, N, 1, 2), (B, 1, N, 1)
+    uv, valid = uv[:, :, 0], valid[:, 0, :, 0]
+    idx = uv_to_pixel_index(uv, height, width)
+    valid = valid & (idx[..., 0] >= 0) & (idx[..., 0] < width) & (idx[..., 1] >= 0) & (idx[..., 1] < height)
+    flat = (idx[..., 1] * width + idx[..., 0]).clamp(0, height * width - 1)
+    z = points[:, 2]
+    inf = torch.full((b, height * width), math.inf, dtype=points.dtype, device=points.device)
+    z_valid = torch.where(valid, z, torch.full_like(z, math.inf))
+    depth = inf.scatter_reduce(1, flat, z_valid, reduce="amin", include_self=True)
+    mask = torch.isfinite(depth)
+    depth = torch.where(mask, depth, torch.zeros_like(depth))
+    return depth.reshape(b, 1, height, width), mask.reshape(b, 1, height, width)
