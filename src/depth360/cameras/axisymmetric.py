@@ -33,12 +33,20 @@ from typing import Literal
 import torch
 
 from depth360.cameras.base import CameraModel, in_image
-from depth360.utils.checks import check_finite, check_range, check_same_batch, check_shape, value_checks_enabled
+from depth360.utils.checks import (
+    check_finite,
+    check_range,
+    check_same_batch,
+    check_shape,
+    value_checks_enabled,
+)
 
 Lookup = Literal["active", "min"]
 
 #: Tolerance of the structural checks on explicit breakpoints (endpoints, concavity).
 _TOL = 1e-4
+#: Smallest surface height used as a divisor, relative to h_0.
+_RIM_FLOOR = 1e-4
 
 
 def surface_lines(b: torch.Tensor, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -75,7 +83,9 @@ def surface_height(
     if lookup != "active":
         raise ValueError(f"lookup: expected 'active' or 'min', got {lookup!r}")
     idx = torch.searchsorted(b[:, 1:-1].contiguous(), w.detach().contiguous())
-    return torch.gather(alpha, 1, idx) * w + torch.gather(beta, 1, idx)
+    # The same line written through its outer breakpoint, h_j + alpha_j (w - b_j): near the rim
+    # (h_N = 0) this avoids the cancellation of alpha w + beta in float32.
+    return torch.gather(h[:, 1:], 1, idx) + torch.gather(alpha, 1, idx) * (w - torch.gather(b[:, 1:], 1, idx))
 
 
 def ray_height(
@@ -152,7 +162,8 @@ class AxisymmetricCamera(CameraModel):
         db = b[:, 1:] - b[:, :-1]
         if bool((db <= 0).any()):
             raise ValueError(
-                f"b: expected strictly increasing breakpoints, got a non-positive step (min {float(db.min()):.3g})"
+                "b: expected strictly increasing breakpoints, "
+                f"got a non-positive step (min {float(db.min()):.3g})"
             )
         if bool((b[:, 0].abs() > _TOL).any()) or bool(((b[:, -1] - 1).abs() > _TOL).any()):
             raise ValueError("b: expected b_0 = 0 and b_N = 1 (the unit circle is the rim)")
@@ -270,8 +281,9 @@ class AxisymmetricCamera(CameraModel):
         xy = uv / self.r.unsqueeze(1) + self.o.unsqueeze(1)  # Part I
         w = torch.linalg.vector_norm(xy, dim=-1)
         z = self.surface(w)  # Part II, eq. (min_back)
-        eps = torch.finfo(z.dtype).tiny ** 0.5
-        ray_xy = xy / z.clamp_min(eps).unsqueeze(-1)
+        # At the rim z -> 0 and the ray runs off to infinity; a floor at 1e-4 h_0 (89.99 degrees)
+        # keeps out-of-view pixels finite, so masked losses never see inf * 0.
+        ray_xy = xy / torch.maximum(z, _RIM_FLOOR * self.h[:, :1]).unsqueeze(-1)
         rays = torch.cat([ray_xy, torch.ones_like(z).unsqueeze(-1)], dim=-1)
         return rays, w <= self.b[:, -1:]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import torch
 
 from depth360.cameras.axisymmetric import AxisymmetricCamera
-from depth360.cameras.lenses import Lens, normalised_to_pixel_K
+from depth360.cameras.lenses import Lens, kannala_brandt_monotone_limit, normalised_to_pixel_K
 
 
 @dataclass
@@ -32,12 +32,14 @@ class OpenCVFisheye:
     D: torch.Tensor  # (4,) float64
     image_size: tuple[int, int]  # (H, W)
     max_theta_deg: float  # largest ray angle the fit covers
-    max_error_deg: float  # max ray-angle error of the fit over [0, max_theta]
+    max_error_deg: float  # max ray-angle error of the fit over [0, max_theta] (undistortion)
     rms_error_deg: float
+    max_pixel_error: float  # max reprojection error in pixels (cv2.fisheye.projectPoints)
 
     def to_lens(self) -> Lens:
         h, w = self.image_size
-        return Lens.opencv_fisheye(self.K, self.D, h, w, fov_deg=2 * self.max_theta_deg)
+        limit = 2 * math.degrees(kannala_brandt_monotone_limit(tuple(float(c) for c in self.D))) - 1e-6
+        return Lens.opencv_fisheye(self.K, self.D, h, w, fov_deg=min(2 * self.max_theta_deg, limit))
 
     def to_dict(self) -> dict:
         return {
@@ -49,6 +51,7 @@ class OpenCVFisheye:
             "max_theta_deg": self.max_theta_deg,
             "max_error_deg": self.max_error_deg,
             "rms_error_deg": self.rms_error_deg,
+            "max_pixel_error": self.max_pixel_error,
         }
 
 
@@ -92,12 +95,17 @@ def to_opencv_fisheye(
         scale = 1.0 / (1.0 + dtheta)
         sol = torch.linalg.lstsq(A * scale[:, None], (theta * scale)[:, None]).solution.squeeze(1)
         s, k = float(sol[0]), sol[1:].clone()
-        lens_like = Lens("kannala_brandt", 1.0, 1.0, k=tuple(float(c) for c in k), fov_deg=179.0)
-        theta_cv, ok = lens_like.theta(s * w)
+        coeffs = tuple(float(c) for c in k)
+        fov = min(2 * max_theta_deg, 2 * math.degrees(kannala_brandt_monotone_limit(coeffs)) - 1e-6)
+        # Newton with clamping, as cv2.fisheye.undistortPoints: where the polynomial cannot reach a
+        # radius it returns the closest ray it can, and that ray's error is what a user gets.
+        theta_cv, _ = Lens("kannala_brandt", 1.0, 1.0, k=coeffs, fov_deg=fov).theta(s * w)
         err = torch.rad2deg((theta_cv - theta).abs())
-        err = torch.where(ok, err, torch.full_like(err, 180.0))
         rx, ry = (float(c) for c in cam.r[0])
         ox, oy = (float(c) for c in cam.o[0])
+        t2 = theta * theta
+        poly = theta * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
+        px_per_unit = max(rx * width, ry * height) / (2 * s)
         # Normalised focal lengths: u = r_x (theta_d cos(phi) / s - o_x).
         K = normalised_to_pixel_K(rx / s, ry / s, -rx * ox, -ry * oy, height, width)
         out.append(
@@ -108,6 +116,7 @@ def to_opencv_fisheye(
                 max_theta_deg=float(torch.rad2deg(theta.max())),
                 max_error_deg=float(err.max()),
                 rms_error_deg=float(err.pow(2).mean().sqrt()),
+                max_pixel_error=float(((poly - s * w).abs() * px_per_unit).max()),
             )
         )
     return out

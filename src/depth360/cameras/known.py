@@ -89,7 +89,9 @@ def axisymmetric_from_lens(
     return AxisymmetricCamera(batch(b), batch(h), batch(r), batch(o), lookup=lookup)  # type: ignore[arg-type]
 
 
-def lens_rays(lens: Lens, height: int, width: int, *, dtype: torch.dtype = torch.float64) -> tuple[torch.Tensor, torch.Tensor]:
+def lens_rays(
+    lens: Lens, height: int, width: int, *, dtype: torch.dtype = torch.float64
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Unit rays ``(H, W, 3)`` of every pixel centre and the lens's valid mask ``(H, W)``."""
     return lens.unproject(pixel_grid(height, width, dtype=dtype))
 

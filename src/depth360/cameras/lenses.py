@@ -45,7 +45,9 @@ _FAMILY_MAX_THETA = {
 }
 
 
-def pixels_to_normalised_K(K: torch.Tensor | list, height: int, width: int) -> tuple[float, float, float, float]:
+def pixels_to_normalised_K(
+    K: torch.Tensor | list, height: int, width: int
+) -> tuple[float, float, float, float]:
     """OpenCV pixel intrinsics ``K (3, 3)`` -> normalised ``(fx, fy, cx, cy)``."""
     K = torch.as_tensor(K, dtype=torch.float64)
     if K.shape != (3, 3):
@@ -55,7 +57,9 @@ def pixels_to_normalised_K(K: torch.Tensor | list, height: int, width: int) -> t
     return fx, fy, cx, cy
 
 
-def normalised_to_pixel_K(fx: float, fy: float, cx: float, cy: float, height: int, width: int) -> torch.Tensor:
+def normalised_to_pixel_K(
+    fx: float, fy: float, cx: float, cy: float, height: int, width: int
+) -> torch.Tensor:
     """Inverse of :func:`pixels_to_normalised_K`: ``(3, 3)`` float64 OpenCV matrix."""
     return torch.tensor(
         [
@@ -65,6 +69,19 @@ def normalised_to_pixel_K(fx: float, fy: float, cx: float, cy: float, height: in
         ],
         dtype=torch.float64,
     )
+
+
+def _kb_derivative(theta: torch.Tensor, k: tuple[float, ...]) -> torch.Tensor:
+    t2 = theta * theta
+    k1, k2, k3, k4 = k
+    return 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+
+
+def kannala_brandt_monotone_limit(k: tuple[float, ...]) -> float:
+    """Largest theta (radians, <= pi) up to which the KB polynomial with coefficients ``k`` increases."""
+    t = torch.linspace(0.0, math.pi, 20001, dtype=torch.float64)
+    bad = (_kb_derivative(t, tuple(k)) <= 0).nonzero()
+    return math.pi if bad.numel() == 0 else float(t[int(bad[0])])
 
 
 @dataclass(frozen=True)
@@ -102,7 +119,9 @@ class Lens:
             if len(self.k) != 4 or not all(math.isfinite(c) for c in self.k):
                 raise ValueError(f"k: expected 4 finite Kannala-Brandt coefficients, got {self.k!r}")
         elif self.k:
-            raise ValueError(f"k: only kannala_brandt lenses take coefficients, got {self.k!r} for {self.family}")
+            raise ValueError(
+                f"k: only kannala_brandt lenses take coefficients, got {self.k!r} for {self.family}"
+            )
         limit = self.family_max_theta
         if self.half_fov > limit + 1e-12:
             raise ValueError(
@@ -200,15 +219,10 @@ class Lens:
         return self._kb_theta(rho)
 
     def _kb_derivative(self, theta: torch.Tensor) -> torch.Tensor:
-        t2 = theta * theta
-        k1, k2, k3, k4 = self.k
-        return 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+        return _kb_derivative(theta, self.k)
 
     def _kb_monotone_limit(self) -> float:
-        """Largest theta (<= 180 deg) up to which the KB polynomial increases."""
-        t = torch.linspace(0.0, math.pi, 20001, dtype=torch.float64)
-        bad = (self._kb_derivative(t) <= 0).nonzero()
-        return math.pi if bad.numel() == 0 else float(t[int(bad[0])])
+        return kannala_brandt_monotone_limit(self.k)
 
     def _kb_theta(self, rho: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         # Newton on g(theta) = rho, started from theta = rho, as cv2.fisheye.undistortPoints does.
@@ -287,7 +301,9 @@ class Lens:
     def from_dict(cls, data: dict) -> Lens:
         missing = {"family", "fx", "fy"} - set(data)
         if missing:
-            raise ValueError(f"lens: missing field(s) {sorted(missing)}; expected family, fx, fy[, cx, cy, fov_deg, k]")
+            raise ValueError(
+                f"lens: missing field(s) {sorted(missing)}; expected family, fx, fy[, cx, cy, fov_deg, k]"
+            )
         return cls(
             str(data["family"]),
             float(data["fx"]),

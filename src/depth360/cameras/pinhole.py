@@ -38,7 +38,10 @@ class PinholeCamera(CameraModel):
 
     @classmethod
     def from_relative(cls, K_rel: torch.Tensor, batch_size: int = 1) -> PinholeCamera:
-        """From monodepth2's size-relative intrinsics (``fx = 0.58`` means 0.58 W; ``cx = 0.5`` is the centre)."""
+        """From monodepth2's size-relative intrinsics.
+
+        ``fx = 0.58`` means 0.58 W; ``cx = 0.5`` is the image centre.
+        """
         K_rel = torch.as_tensor(K_rel, dtype=torch.float64)
         if K_rel.shape[-2:] not in ((3, 3), (4, 4)):
             raise ValueError(f"K_rel: expected shape (3, 3) or (4, 4), got {tuple(K_rel.shape)}")
@@ -48,7 +51,14 @@ class PinholeCamera(CameraModel):
 
     @classmethod
     def from_normalised(
-        cls, fx: float, fy: float, cx: float, cy: float, *, batch_size: int = 1, dtype: torch.dtype = torch.float32
+        cls,
+        fx: float,
+        fy: float,
+        cx: float,
+        cy: float,
+        *,
+        batch_size: int = 1,
+        dtype: torch.dtype = torch.float32,
     ) -> PinholeCamera:
         K = torch.tensor([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=dtype)
         return cls(K.expand(batch_size, 3, 3).clone())

@@ -13,7 +13,6 @@ import math
 import torch
 
 from depth360.cameras.base import CameraModel, uv_to_pixel_index
-from depth360.geometry.transforms import transform_points
 from depth360.geometry.unicycle import se2_to_matrix
 from depth360.utils.checks import check_shape
 
@@ -30,7 +29,9 @@ def footprint_disc(
     i = torch.arange(n_points, dtype=torch.float64) + 0.5
     radius = 0.5 * diameter * torch.sqrt(i / n_points)
     angle = i * math.pi * (3.0 - math.sqrt(5.0))
-    pts = torch.stack([radius * torch.cos(angle), radius * torch.sin(angle), torch.zeros_like(radius)], dim=-1)
+    pts = torch.stack(
+        [radius * torch.cos(angle), radius * torch.sin(angle), torch.zeros_like(radius)], dim=-1
+    )
     return pts.to(dtype)
 
 

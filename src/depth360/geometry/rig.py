@@ -55,7 +55,9 @@ class CameraRig:
 
     def T_rb(self, *, dtype: torch.dtype = torch.float32, device=None) -> torch.Tensor:
         """``(4, 4)``: robot frame -> back lens frame."""
-        return (self.T_fb(dtype=torch.float64) @ self.T_rf(dtype=torch.float64)).to(dtype=dtype, device=device)
+        return (self.T_fb(dtype=torch.float64) @ self.T_rf(dtype=torch.float64)).to(
+            dtype=dtype, device=device
+        )
 
     def T_r(self, lens: str, *, dtype: torch.dtype = torch.float32, device=None) -> torch.Tensor:
         """Robot -> lens frame for ``lens`` in ``{"f", "b"}`` (the paper's ``T_{r alpha}``)."""

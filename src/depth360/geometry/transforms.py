@@ -40,7 +40,9 @@ def transform_points(T: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     return out.reshape(points.shape)
 
 
-def pose_from_axis_angle(axis_angle: torch.Tensor, translation: torch.Tensor, invert: bool = False) -> torch.Tensor:
+def pose_from_axis_angle(
+    axis_angle: torch.Tensor, translation: torch.Tensor, invert: bool = False
+) -> torch.Tensor:
     """monodepth2's ``transformation_from_parameters``: ``(B, 3)``, ``(B, 3)`` -> ``(B, 4, 4)``.
 
     ``invert`` returns ``(R t)^-1``, which monodepth2 uses for frames before the target.

@@ -101,8 +101,6 @@ def check_range(
         bad = x < low if low_inclusive else x <= low
         if bool(bad.any()):
             op = ">=" if low_inclusive else ">"
-            raise ValueError(
-                f"{name}: expected {what or 'values'} {op} {low}, got min {float(x.min()):.6g}"
-            )
+            raise ValueError(f"{name}: expected {what or 'values'} {op} {low}, got min {float(x.min()):.6g}")
     if high is not None and bool((x > high).any()):
         raise ValueError(f"{name}: expected {what or 'values'} <= {high}, got max {float(x.max()):.6g}")
