@@ -1,0 +1,22 @@
+# J = J_bimg + l_d J_depth + l_f (J_fcl + J_lbl) + l_p J_pose + l_s J_sm (paper values, NOTES §1, §4).
+# The paper writes 0.85 on L1 / 0.15 on SSIM but follows monodepth2, which puts 0.85 on SSIM.
+ssim_weight: 0.85
+l1_weight: 0.15
+lambda_depth: 1.0
+lambda_floor: 0.1
+lambda_pose: 1.0
+lambda_smooth: 0.001
+image: true
+depth: true
+fcl: true
+lbl: true
+pose: true
+smooth: true
+blending: true
+automask: false
+scales: [0, 1, 2, 3]
+footprint_diameter: 0.5
+footprint_points: 1400
+depth_l1_weight: 0.1
+depth_grad_weight: 1.0
+depth_ssim_weight: 1.0

@@ -1,0 +1,23 @@
+# Depth360 training: `python train.py` trains the full method on the built-in simulator data
+# (CPU-sized), then tests and prints the table. Override anything: `python train.py trainer.max_steps=50`.
+defaults:
+  - data: builtin
+  - model: depth360
+  - camera: learned
+  - loss: full
+  - trainer: default
+  - logger: default
+  - callbacks: default
+  - paths: default
+  - hydra: default
+  - _self_
+
+task_name: train
+# Global seed (Lightning seeds python, numpy, torch and the data workers).
+seed: 0
+# Resume: a checkpoint of this run continues it exactly (weights, optimiser, step, loops).
+ckpt_path: null
+# Run the test sets after training and print the metric table.
+test: true
+# Which weights the test uses: "best" (validation monitor) or "last".
+test_ckpt: best

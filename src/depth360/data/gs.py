@@ -1,0 +1,260 @@
+"""GS-style sequence datasets (GO Stanford, your own robot runs, the simulator's ``real`` domain).
+
+Layout: docs/data_layout.md §1. A training sample is a target frame A and a source frame B drawn
+uniformly within +-N_g steps (paper: N_g = 5), both lenses of each, the mask M, the reference
+transform T_bar_AB integrated from the velocities (unicycle arcs) and the robot footprint poses
+within +-M_r steps, from which the module rasterises the sparse floor depth D_bar through its
+current camera (eq. dabar uses the learnable f_proj, so it cannot be precomputed here).
+
+A horizontal flip (augmentation) mirrors the world about the robot's x-z plane: both lens images and
+the mask flip, yaw rates change sign, and ``flipped`` tells the module to mirror a fixed camera's
+principal point, so geometry and images stay consistent.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from depth360.data.io import (
+    DataError,
+    VelocityTable,
+    list_frames,
+    read_camera_json,
+    read_dataset_header,
+    read_depth,
+    read_image,
+    read_mask,
+    read_split,
+    read_velocities,
+)
+from depth360.data.transforms import lens_stack
+from depth360.geometry import CameraRig, integrate_trajectory, invert_se2, se2_to_matrix
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Sequence:
+    name: str
+    root: Path
+    frames: list[Path]
+    velocities: VelocityTable
+    mask: np.ndarray  # (H, W) bool for the stored size
+    usable: np.ndarray  # (N,) bool frames that can be a target
+
+
+def _step_poses(table: VelocityTable, start: int, stop: int) -> torch.Tensor:
+    """Planar pose of frame ``stop`` in frame ``start`` (indices into the sequence)."""
+    lo, hi = min(start, stop), max(start, stop)
+    if lo == hi:
+        return torch.zeros(3, dtype=torch.float64)
+    v = torch.from_numpy(table.v[lo:hi]).unsqueeze(0)
+    w = torch.from_numpy(table.omega[lo:hi]).unsqueeze(0)
+    dt = torch.from_numpy(np.diff(table.time[lo : hi + 1])).unsqueeze(0)
+    end = integrate_trajectory(v, w, dt)[0, -1]
+    return end if stop > start else invert_se2(end)
+
+
+class GSSequenceDataset(Dataset):
+    """Frames of GS-style sequences.
+
+    Args:
+        root: dataset folder (``format: depth360-gs``).
+        split: ``train`` / ``val`` / ``test`` (``splits/<split>.txt``).
+        lens_size: ``(h, w)`` each lens image is resized to.
+        mode: ``train`` (A + a random source B, velocities, footprint) or ``eval`` (A with GT depth and
+            floor mask for evaluation; GT depth is read only in this mode).
+        n_g: sources within +-n_g steps.
+        m_r: footprint steps +-m_r.
+        flip_prob: probability of the horizontal-flip augmentation (train mode).
+        on_error: ``raise`` (default) or ``skip``: bad frames are dropped and counted in ``skipped``.
+        rig: camera rig; defaults to the dataset header's ``rig``.
+    """
+
+    N_LENSES = 2
+
+    def __init__(
+        self,
+        root: str | Path,
+        split: str,
+        lens_size: tuple[int, int] = (128, 128),
+        *,
+        mode: str = "train",
+        n_g: int = 5,
+        m_r: int = 5,
+        flip_prob: float = 0.0,
+        on_error: str = "raise",
+        rig: CameraRig | None = None,
+    ) -> None:
+        if mode not in ("train", "eval"):
+            raise ValueError(f"mode: expected 'train' or 'eval', got {mode!r}")
+        if on_error not in ("raise", "skip"):
+            raise ValueError(f"on_error: expected 'raise' or 'skip', got {on_error!r}")
+        if n_g < 1 or m_r < 0:
+            raise ValueError(f"n_g, m_r: expected n_g >= 1 and m_r >= 0, got {n_g}, {m_r}")
+        self.root = Path(root)
+        self.header = read_dataset_header(self.root, "depth360-gs")
+        self.image_size = (
+            int(self.header.get("image_height", 128)),
+            int(self.header.get("image_width", 256)),
+        )
+        self.lens_size = (int(lens_size[0]), int(lens_size[1]))
+        self.mode, self.n_g, self.m_r, self.flip_prob = mode, n_g, m_r, flip_prob
+        self.skip = on_error == "skip"
+        rig_cfg = self.header.get("rig") or {}
+        self.rig = rig or CameraRig(
+            h_cam=float(rig_cfg.get("h_cam", 0.57)),
+            l_cam=float(rig_cfg.get("l_cam", 0.12)),
+            back_offset=tuple(rig_cfg.get("back_offset", (0.0, 0.0, 0.0))),
+        )
+        self.skipped: list[str] = []
+        root_mask = self.root / "mask.png"
+        default_mask = read_mask(root_mask, self.image_size) if root_mask.is_file() else None
+        self.sequences: list[Sequence] = []
+        for name in read_split(self.root, split):
+            self.sequences.append(self._load_sequence(name, default_mask))
+        self.index = [(s, int(i)) for s, seq in enumerate(self.sequences) for i in np.flatnonzero(seq.usable)]
+        if not self.index:
+            raise DataError(f"{self.root}: split '{split}' has no usable frames")
+        self.camera = read_camera_json(self.root / "camera.json")
+
+    def _load_sequence(self, name: str, default_mask: np.ndarray | None) -> Sequence:
+        seq_root = self.root / name
+        if not seq_root.is_dir():
+            raise DataError(f"{seq_root}: sequence listed in the split is missing")
+        frames = list_frames(seq_root / "images")
+        if not frames:
+            raise DataError(f"{seq_root / 'images'}: no frames")
+        indices = [int(p.stem) for p in frames]
+        if self.mode == "train":
+            table = read_velocities(seq_root / "velocities.csv", indices, skip_bad=self.skip)
+        else:
+            n = len(indices)
+            table = VelocityTable(np.asarray(indices), np.arange(n, dtype=float), np.zeros(n), np.zeros(n))
+        mask_path = seq_root / "mask.png"
+        if mask_path.is_file():
+            mask = read_mask(mask_path, self.image_size)
+        elif default_mask is not None:
+            mask = default_mask
+        else:
+            raise DataError(f"{mask_path}: missing mask (and no mask.png at the dataset root {self.root})")
+        for f in table.bad_rows:
+            self.skipped.append(f"{seq_root / 'velocities.csv'}: frame {f}")
+        if self.mode == "eval":
+            depth_dir = seq_root / "depth"
+            if not depth_dir.is_dir():
+                raise DataError(f"{depth_dir}: evaluation needs GT depth (depth/<frame>.png or .npy)")
+            usable = np.ones(len(frames), dtype=bool)
+        else:
+            # A target needs its own velocity row and a source whose steps in between are all known.
+            known = np.isfinite(table.time)
+            usable = np.zeros(len(frames), dtype=bool)
+            for pos in np.flatnonzero(known):
+                usable[pos] = any(
+                    known[min(pos, pos + k) : max(pos, pos + k) + 1].all()
+                    for k in range(-self.n_g, self.n_g + 1)
+                    if k and 0 <= pos + k < len(frames)
+                )
+        return Sequence(name, seq_root, frames, table, mask, usable)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    # ------------------------------------------------------------------ reading
+    def _image(self, seq: Sequence, pos: int, flip: bool) -> torch.Tensor:
+        return lens_stack(
+            read_image(seq.frames[pos], self.image_size), self.N_LENSES, self.lens_size, "image", flip
+        )
+
+    def _mask(self, seq: Sequence, flip: bool) -> torch.Tensor:
+        return lens_stack(seq.mask, self.N_LENSES, self.lens_size, "mask", flip)
+
+    def _eval_extras(self, seq: Sequence, pos: int) -> dict[str, torch.Tensor]:
+        stem = seq.frames[pos].stem
+        depth_path = seq.root / "depth" / f"{stem}.png"
+        if not depth_path.is_file():
+            depth_path = depth_path.with_suffix(".npy")
+        depth = read_depth(depth_path, self.image_size)
+        out = {"depth": lens_stack(depth, self.N_LENSES, self.lens_size, "depth")}
+        floor_path = seq.root / "floor" / f"{stem}.png"
+        if floor_path.is_file():
+            out["floor"] = lens_stack(
+                read_mask(floor_path, self.image_size), self.N_LENSES, self.lens_size, "depth"
+            )
+        else:
+            out["floor"] = torch.zeros(self.N_LENSES, 1, *self.lens_size, dtype=torch.bool)
+        return out
+
+    def _sources(self, seq: Sequence, pos: int) -> list[int]:
+        n = len(seq.frames)
+        cands = [pos + k for k in range(-self.n_g, self.n_g + 1) if k and 0 <= pos + k < n]
+        return [c for c in cands if self._steps_ok(seq, pos, c)]
+
+    @staticmethod
+    def _steps_ok(seq: Sequence, a: int, b: int) -> bool:
+        lo, hi = min(a, b), max(a, b)
+        return bool(np.isfinite(seq.velocities.time[lo : hi + 1]).all())
+
+    def _train_item(self, seq: Sequence, pos: int) -> dict:
+        flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
+        cands = self._sources(seq, pos)
+        if not cands:
+            raise DataError(
+                f"{seq.root}: frame {seq.frames[pos].stem} has no source frame within +-{self.n_g}"
+            )
+        src = cands[int(torch.randint(len(cands), ()))]
+        table = seq.velocities
+        if flip:
+            table = VelocityTable(table.frame, table.time, table.v, -table.omega, table.bad_rows)
+        pose_b = _step_poses(table, pos, src)
+        T_ref = self.rig.camera_motion(se2_to_matrix(pose_b).unsqueeze(0))[0].float()
+        steps = range(-self.m_r, self.m_r + 1)
+        foot, foot_valid = [], []
+        for k in steps:
+            j = pos + k
+            ok = 0 <= j < len(seq.frames) and self._steps_ok(seq, pos, j)
+            foot.append(_step_poses(table, pos, j) if ok else torch.zeros(3, dtype=torch.float64))
+            foot_valid.append(ok)
+        return {
+            "target": self._image(seq, pos, flip),
+            "sources": self._image(seq, src, flip).unsqueeze(0),
+            "mask": self._mask(seq, flip),
+            "source_offsets": torch.tensor([src - pos]),
+            "T_ref": T_ref.unsqueeze(0),
+            "footprint_poses": torch.stack(foot).float(),
+            "footprint_valid": torch.tensor(foot_valid),
+            "flipped": torch.tensor(flip),
+        }
+
+    def __getitem__(self, i: int) -> dict:
+        attempts = 0
+        while True:
+            s, pos = self.index[i]
+            seq = self.sequences[s]
+            try:
+                if self.mode == "train":
+                    item = self._train_item(seq, pos)
+                else:
+                    item = {
+                        "target": self._image(seq, pos, False),
+                        "mask": self._mask(seq, False),
+                        **self._eval_extras(seq, pos),
+                    }
+                item["skipped"] = torch.tensor(attempts)
+                return item
+            except DataError as exc:
+                if not self.skip:
+                    raise
+                attempts += 1
+                log.warning("skipping bad sample: %s", exc)
+                if attempts > 100:
+                    raise DataError(
+                        f"{self.root}: more than 100 consecutive bad samples; last: {exc}"
+                    ) from exc
+                i = (i + 1) % len(self.index)

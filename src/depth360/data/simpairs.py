@@ -1,0 +1,130 @@
+"""Simulator image/depth pairs (the images of J_depth): docs/data_layout.md §2."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from depth360.data.io import (
+    DataError,
+    list_frames,
+    read_camera_json,
+    read_dataset_header,
+    read_depth,
+    read_image,
+    read_mask,
+    read_split,
+)
+from depth360.data.transforms import lens_stack
+
+log = logging.getLogger(__name__)
+
+
+class SimPairsDataset(Dataset):
+    """RGB + GT Z-depth pairs of the environments of a split.
+
+    Each item: ``image (L, 3, h, w)``, ``depth (L, 1, h, w)`` metres (0 = none), ``mask (L, 1, h, w)``
+    (M and GT present), ``floor (L, 1, h, w)`` bool (zeros if the dataset has no floor masks) and
+    ``flipped`` (horizontal-flip augmentation; the depth flips with the image).
+    """
+
+    N_LENSES = 2
+
+    def __init__(
+        self,
+        root: str | Path,
+        split: str,
+        lens_size: tuple[int, int] = (128, 128),
+        *,
+        flip_prob: float = 0.0,
+        on_error: str = "raise",
+    ) -> None:
+        if on_error not in ("raise", "skip"):
+            raise ValueError(f"on_error: expected 'raise' or 'skip', got {on_error!r}")
+        self.root = Path(root)
+        self.header = read_dataset_header(self.root, "depth360-simpairs")
+        self.image_size = (
+            int(self.header.get("image_height", 128)),
+            int(self.header.get("image_width", 256)),
+        )
+        self.lens_size = (int(lens_size[0]), int(lens_size[1]))
+        self.flip_prob, self.skip = flip_prob, on_error == "skip"
+        self.skipped: list[str] = []
+        root_mask = self.root / "mask.png"
+        default_mask = read_mask(root_mask, self.image_size) if root_mask.is_file() else None
+        self.items: list[tuple[Path, Path, Path | None, np.ndarray]] = []
+        for env in read_split(self.root, split):
+            env_root = self.root / env
+            if not env_root.is_dir():
+                raise DataError(f"{env_root}: environment listed in the split is missing")
+            mask_path = env_root / "mask.png"
+            if mask_path.is_file():
+                mask = read_mask(mask_path, self.image_size)
+            elif default_mask is not None:
+                mask = default_mask
+            else:
+                raise DataError(
+                    f"{mask_path}: missing mask (and no mask.png at the dataset root {self.root})"
+                )
+            for rgb in list_frames(env_root / "rgb"):
+                depth = env_root / "depth" / f"{rgb.stem}.png"
+                if not depth.is_file():
+                    depth = depth.with_suffix(".npy")
+                if not depth.is_file():
+                    msg = f"{env_root / 'depth'}: missing depth for frame {rgb.stem} (.png or .npy)"
+                    if not self.skip:
+                        raise DataError(msg)
+                    self.skipped.append(msg)
+                    continue
+                floor = env_root / "floor" / f"{rgb.stem}.png"
+                self.items.append((rgb, depth, floor if floor.is_file() else None, mask))
+        if not self.items:
+            raise DataError(f"{self.root}: split '{split}' has no image/depth pairs")
+        self.camera = read_camera_json(self.root / "camera.json")
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def _load(self, i: int) -> dict:
+        rgb, depth_path, floor_path, mask = self.items[i]
+        flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
+        image = lens_stack(read_image(rgb, self.image_size), self.N_LENSES, self.lens_size, "image", flip)
+        depth = lens_stack(
+            read_depth(depth_path, self.image_size), self.N_LENSES, self.lens_size, "depth", flip
+        )
+        m = lens_stack(mask, self.N_LENSES, self.lens_size, "mask", flip)
+        if floor_path is not None:
+            floor = lens_stack(
+                read_mask(floor_path, self.image_size), self.N_LENSES, self.lens_size, "depth", flip
+            )
+        else:
+            floor = torch.zeros_like(m)
+        return {
+            "image": image,
+            "depth": depth,
+            "mask": m & (depth > 0),
+            "floor": floor,
+            "flipped": torch.tensor(flip),
+        }
+
+    def __getitem__(self, i: int) -> dict:
+        attempts = 0
+        while True:
+            try:
+                item = self._load(i)
+                item["skipped"] = torch.tensor(attempts)
+                return item
+            except DataError as exc:
+                if not self.skip:
+                    raise
+                attempts += 1
+                log.warning("skipping bad sample: %s", exc)
+                if attempts > 100:
+                    raise DataError(
+                        f"{self.root}: more than 100 consecutive bad samples; last: {exc}"
+                    ) from exc
+                i = (i + 1) % len(self.items)

@@ -1,0 +1,75 @@
+"""Photometric terms of J_bimg: per-pixel reconstruction error and the blended (min) loss.
+
+The per-pixel error is ``ssim_weight * d_ssim + l1_weight * |I - I_hat|`` averaged over colour
+channels, with ``d_ssim = clamp((1 - SSIM) / 2, 0, 1)`` from kornia's 3x3 SSIM map. The paper
+writes 0.85 on L1 and 0.15 on SSIM while saying it follows monodepth2, which uses 0.85 on SSIM and
+0.15 on L1; we follow monodepth2 (NOTES §4) and keep both weights in config. kornia's 3x3 window is
+a sampled Gaussian (sigma 1.5), monodepth2's a box: the two differ by a few percent in weighting.
+"""
+
+from __future__ import annotations
+
+import kornia
+import torch
+
+from depth360.utils.checks import check_shape
+
+#: Error given to reconstructions that sample outside the source's valid pixels, so that the
+#: per-pixel min picks the other source; pixels with no valid source are excluded.
+INVALID_ERROR = 1e4
+
+
+def photometric_error(
+    pred: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
+) -> torch.Tensor:
+    """Per-pixel photometric error.
+
+    Args:
+        pred, target: ``(B, 3, H, W)`` images in [0, 1].
+
+    Returns:
+        ``(B, 1, H, W)`` error.
+    """
+    check_shape("pred", pred, ("B", "C", "H", "W"))
+    check_shape("target", target, tuple(pred.shape))
+    l1 = (pred - target).abs().mean(1, keepdim=True)
+    if ssim_weight == 0:
+        return l1_weight * l1
+    d_ssim = (
+        ((1.0 - kornia.metrics.ssim(pred, target, 3, padding="same")) / 2).clamp(0, 1).mean(1, keepdim=True)
+    )
+    return ssim_weight * d_ssim + l1_weight * l1
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of ``x`` over ``mask`` (broadcastable, bool); 0 when the mask is empty (keeps the graph)."""
+    mask = mask.expand_as(x)
+    count = mask.sum()
+    return torch.where(mask, x, torch.zeros_like(x)).sum() / count.clamp_min(1)
+
+
+def min_reprojection_loss(
+    errors: torch.Tensor, source_valid: torch.Tensor, mask: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``f_min``: per-pixel minimum over reconstructions, then the mean over the mask M.
+
+    For J_bimg the reconstructions of a target lens are those from B's front and back lens (the
+    blending); without blending only the same lens; in single-camera mode (monodepth2) the source
+    frames, optionally with the identity (auto-masking) entries appended by the caller.
+
+    Args:
+        errors: ``(B, S, H, W)`` per-pixel errors of S reconstructions of the same target.
+        source_valid: ``(B, S, H, W)`` bool, the reconstruction sampled a valid source pixel.
+        mask: ``(B, 1, H, W)`` bool, target pixels to score (mask M).
+
+    Returns:
+        loss (scalar), the per-pixel minimum ``(B, 1, H, W)`` and the argmin ``(B, 1, H, W)`` (the
+        blend choice).
+    """
+    check_shape("errors", errors, ("B", "S", "H", "W"))
+    check_shape("source_valid", source_valid, tuple(errors.shape))
+    check_shape("mask", mask, (errors.shape[0], 1, errors.shape[2], errors.shape[3]))
+    guarded = torch.where(source_valid, errors, torch.full_like(errors, INVALID_ERROR))
+    best, choice = guarded.min(dim=1, keepdim=True)
+    scored = mask & source_valid.any(dim=1, keepdim=True)
+    return masked_mean(best, scored), best, choice

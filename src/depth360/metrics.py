@@ -1,0 +1,168 @@
+"""Evaluation metrics (torchmetrics, so they aggregate correctly across DDP processes).
+
+Depth metrics follow the self-supervised literature (monodepth2's ``compute_errors``): per image,
+over the valid GT pixels, then averaged over images. ``median_scaling`` multiplies each prediction by
+``median(gt) / median(pred)`` of its image first (the paper's † rows). A spherical image counts as
+one image (both lenses' pixels together, one scale).
+
+:class:`MeanCamera` accumulates the predicted camera parameters of a test set, so the learned lens
+can be compared with the true one (ray-angle error over the image circle, NOTES §6).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torchmetrics import Metric
+
+from depth360.cameras import AxisymmetricCamera, Lens, ray_angle_error
+
+DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+
+
+def per_image_depth_errors(
+    pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, *, median_scaling: bool = False
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Standard depth errors of each image.
+
+    Args:
+        pred, gt: ``(N, P)`` depths (flattened pixels of each image).
+        mask: ``(N, P)`` bool valid GT pixels.
+
+    Returns:
+        errors ``(N, 7)`` in :data:`DEPTH_METRICS` order and ``(N,)`` bool: the image has GT.
+    """
+    pred = pred.to(torch.float64)
+    gt = gt.to(torch.float64)
+    has = mask.any(dim=1)
+    nan = torch.full_like(pred, math.nan)
+    if median_scaling:
+        ratio = (
+            torch.where(mask, gt, nan).nanmedian(dim=1).values
+            / torch.where(mask, pred, nan).nanmedian(dim=1).values
+        )
+        pred = pred * torch.where(has, ratio, torch.ones_like(ratio)).unsqueeze(1)
+    m = mask.to(torch.float64)
+    n = m.sum(1).clamp_min(1)
+    safe_gt = torch.where(mask, gt, torch.ones_like(gt))
+    safe_pred = torch.where(mask, pred, torch.ones_like(pred))
+    thresh = torch.maximum(safe_gt / safe_pred, safe_pred / safe_gt)
+    diff = safe_gt - safe_pred
+    errors = torch.stack(
+        [
+            ((diff.abs() / safe_gt) * m).sum(1) / n,
+            ((diff.square() / safe_gt) * m).sum(1) / n,
+            torch.sqrt((diff.square() * m).sum(1) / n),
+            torch.sqrt(((torch.log(safe_gt) - torch.log(safe_pred)).square() * m).sum(1) / n),
+            ((thresh < 1.25).double() * m).sum(1) / n,
+            ((thresh < 1.25**2).double() * m).sum(1) / n,
+            ((thresh < 1.25**3).double() * m).sum(1) / n,
+        ],
+        dim=1,
+    )
+    return errors, has
+
+
+class DepthMetrics(Metric):
+    """Mean over images of the standard depth errors.
+
+    Args:
+        median_scaling: scale each prediction by the ratio of medians first.
+        min_depth, max_depth: GT pixels outside (min, max) are ignored; predictions are clamped to it.
+    """
+
+    full_state_update = False
+    higher_is_better = False
+
+    def __init__(
+        self, *, median_scaling: bool = False, min_depth: float = 1e-3, max_depth: float = 80.0
+    ) -> None:
+        super().__init__()
+        self.median_scaling = median_scaling
+        self.min_depth, self.max_depth = min_depth, max_depth
+        self.add_state(
+            "sums", default=torch.zeros(len(DEPTH_METRICS), dtype=torch.float64), dist_reduce_fx="sum"
+        )
+        self.add_state("count", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+
+    def update(self, pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:  # type: ignore[override]
+        """``pred, gt (N, ...)`` depths and ``mask (N, ...)`` bool of the same shape."""
+        if pred.shape != gt.shape or mask.shape != gt.shape:
+            raise ValueError(
+                "pred, gt, mask: expected equal shapes, "
+                f"got {tuple(pred.shape)}, {tuple(gt.shape)}, {tuple(mask.shape)}"
+            )
+        n = pred.shape[0]
+        gt = gt.reshape(n, -1)
+        mask = mask.reshape(n, -1) & (gt > self.min_depth) & (gt < self.max_depth)
+        pred = pred.reshape(n, -1).clamp(self.min_depth, self.max_depth)
+        errors, has = per_image_depth_errors(pred, gt, mask, median_scaling=self.median_scaling)
+        self.sums += errors[has].sum(0)
+        self.count += has.sum()
+
+    def compute(self) -> dict[str, torch.Tensor]:
+        mean = self.sums / self.count.clamp_min(1)
+        return {name: mean[i] for i, name in enumerate(DEPTH_METRICS)}
+
+
+class MeanCamera(Metric):
+    """Mean of predicted axisymmetric parameters ``(b, h, r, o)`` per lens over a test set."""
+
+    full_state_update = False
+
+    def __init__(self, n_lenses: int, n_segments: int) -> None:
+        super().__init__()
+        self.n_lenses, self.n_segments = n_lenses, n_segments
+        size = n_lenses * (2 * (n_segments + 1) + 4)
+        self.add_state("sums", default=torch.zeros(size, dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("count", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+
+    def update(self, cameras: list[AxisymmetricCamera]) -> None:  # type: ignore[override]
+        """One camera batch per lens (same batch size)."""
+        flat = torch.cat(
+            [torch.cat([c.b, c.h, c.r, c.o], dim=1).to(torch.float64) for c in cameras], dim=1
+        )  # (B, L * P)
+        self.sums += flat.sum(0)
+        self.count += flat.shape[0]
+
+    def compute(self) -> list[AxisymmetricCamera]:
+        mean = (self.sums / self.count.clamp_min(1)).view(self.n_lenses, -1)
+        n1 = self.n_segments + 1
+        cams = []
+        for row in mean:
+            b, h, r, o = row[:n1], row[n1 : 2 * n1], row[2 * n1 : 2 * n1 + 2], row[2 * n1 + 2 :]
+            cams.append(AxisymmetricCamera(b[None], h[None], r[None], o[None], validate=False))
+        return cams
+
+
+def camera_errors(camera, lens: Lens, size: int = 256) -> dict[str, float]:
+    """Median and max ray-angle error (degrees) of ``camera`` against the true ``lens``."""
+    err, mask = ray_angle_error(camera, lens, size, size)
+    vals = err[mask]
+    return {"ray_err_median_deg": float(vals.median()), "ray_err_max_deg": float(vals.max())}
+
+
+def format_table(results: dict[str, float], title: str = "test") -> str:
+    """Markdown table of ``{"test/<domain>/<name>": value}`` metrics, one row per domain/variant."""
+    rows: dict[str, dict[str, float]] = {}
+    extra: list[str] = []
+    for key, value in sorted(results.items()):
+        parts = key.split("/")
+        if len(parts) < 3 or parts[0] != title:
+            continue
+        name = parts[-1]
+        base = name[:-3] if name.endswith("_ms") else name
+        if base in DEPTH_METRICS:
+            row = "/".join(parts[1:-1]) + (" (median-scaled)" if name.endswith("_ms") else "")
+            rows.setdefault(row, {})[base] = float(value)
+        else:
+            extra.append(f"| {'/'.join(parts[1:])} | {float(value):.3f} |")
+    lines = ["| set | " + " | ".join(DEPTH_METRICS) + " |", "|---" * (len(DEPTH_METRICS) + 1) + "|"]
+    for row, vals in rows.items():
+        lines.append(
+            f"| {row} | " + " | ".join(f"{vals.get(m, float('nan')):.3f}" for m in DEPTH_METRICS) + " |"
+        )
+    if extra:
+        lines += ["", "| camera | value |", "|---|---|", *extra]
+    return "\n".join(lines)

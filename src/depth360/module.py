@@ -1,0 +1,742 @@
+"""The Depth360 LightningModule: depth, pose and camera networks and the full objective J.
+
+    J = J_bimg + l_d J_depth + l_f (J_fcl + J_lbl) + l_p J_pose + l_s J_sm          (eq. jall)
+
+The training step reads like the paper (Fig. 2):
+
+1. depth of frame A's lens images (``f_depth``) and the camera of each lens (``f_cam``),
+2. the pose T_AB between A^f and each source B^f (``f_pose``),
+3. :meth:`Depth360Module.reconstructions` - the one place that builds the warps of eq. (trans):
+   Q^{B^beta}_{A^alpha} = T_beta T_AB T_alpha^-1 Q_{A^alpha}, projected by lens beta's camera and
+   sampled from I_{B^beta},
+4. one function per loss term (:mod:`depth360.losses`), weighted and switched by config.
+
+Every ablation of Table I is a config: switches in :class:`LossConfig`, the camera in
+:class:`CameraConfig` (learned axisymmetric, known lens, half-sphere, pinhole).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import kornia.augmentation as KA
+import lightning as L
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from depth360.cameras import (
+    AxisymmetricCamera,
+    CameraModel,
+    HalfSphereCamera,
+    Lens,
+    PinholeCamera,
+    axisymmetric_from_lens,
+)
+from depth360.geometry import CameraRig, footprint_disc, footprint_points, pose_from_axis_angle, sparse_depth
+from depth360.geometry.transforms import invert_transform, transform_points
+from depth360.losses import (
+    alhashim_depth_loss,
+    footprint_consistency_loss,
+    lower_boundary_loss,
+    min_reprojection_loss,
+    photometric_error,
+    pose_loss,
+    smoothness_loss,
+)
+from depth360.metrics import DepthMetrics, MeanCamera, camera_errors
+from depth360.nets import CameraHead, DepthDecoder, PoseNet, ResnetEncoder, disp_to_depth
+from depth360.utils.checks import check_finite
+
+
+# ---------------------------------------------------------------------------------------- configs
+def from_mapping(cls, data: Mapping | None, where: str):
+    """Build a config dataclass, rejecting unknown keys by name."""
+    data = dict(data or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(names)}")
+    return cls(**data)
+
+
+@dataclass
+class CameraConfig:
+    """Which camera model the warps use.
+
+    ``model``: ``learned`` (the paper's axisymmetric model predicted by f_cam per image),
+    ``known`` (axisymmetric from calibrated lenses, the "known" rows: equal-interval b, fixed h, r, o),
+    ``half_sphere`` (the monodepth2 baseline's model, eqs. XY_app/xy_app), ``pinhole`` (fixed K).
+    """
+
+    model: str = "learned"
+    n_segments: int = 32
+    r_range: tuple[float, float] = (0.5, 1.5)
+    o_range: float = 1.0
+    slope_scale: float | None = None
+    min_width: float = 0.02
+    lookup: str = "active"
+    #: ``known``: one lens dict per lens (``Lens.to_dict()``), e.g. ``{front: {...}, back: {...}}``.
+    known: dict | None = None
+    #: ``pinhole``: normalised (fx, fy, cx, cy) (see depth360.cameras.lenses).
+    pinhole: tuple[float, float, float, float] | None = None
+    #: Average the prediction of an image and of its horizontal flip at evaluation (ExAug release).
+    flip_average_at_eval: bool = True
+
+    def __post_init__(self) -> None:
+        if self.model not in ("learned", "known", "half_sphere", "pinhole"):
+            raise ValueError(
+                f"camera.model: expected learned, known, half_sphere or pinhole, got {self.model!r}"
+            )
+        if self.model == "known" and not self.known:
+            raise ValueError("camera.known: the 'known' camera needs one lens dict per lens (front, back)")
+        if self.model == "pinhole" and (self.pinhole is None or len(self.pinhole) != 4):
+            raise ValueError("camera.pinhole: expected normalised (fx, fy, cx, cy)")
+        self.r_range = tuple(self.r_range)  # type: ignore[assignment]
+
+
+@dataclass
+class LossConfig:
+    """Weights and switches of J (paper values by default, NOTES §1, §4)."""
+
+    ssim_weight: float = 0.85
+    l1_weight: float = 0.15
+    lambda_depth: float = 1.0
+    lambda_floor: float = 0.1
+    lambda_pose: float = 1.0
+    lambda_smooth: float = 0.001
+    image: bool = True  # J_bimg
+    depth: bool = True  # J_depth (simulator GT)
+    fcl: bool = True  # J_fcl
+    lbl: bool = True  # J_lbl
+    pose: bool = True  # J_pose
+    smooth: bool = True  # J_sm
+    blending: bool = True  # min over B's front and back lens; False: same lens only
+    automask: bool = False  # monodepth2's auto-masking (single-camera mode)
+    scales: tuple[int, ...] = (0, 1, 2, 3)
+    footprint_diameter: float = 0.5
+    footprint_points: int = 1400
+    depth_l1_weight: float = 0.1  # Alhashim et al.'s weights
+    depth_grad_weight: float = 1.0
+    depth_ssim_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.scales = tuple(int(s) for s in self.scales)
+        if not self.scales or min(self.scales) < 0 or max(self.scales) > 3:
+            raise ValueError(f"loss.scales: expected a non-empty subset of 0..3, got {self.scales}")
+
+
+@dataclass
+class EvalConfig:
+    min_depth: float = 1e-3
+    max_depth: float = 20.0
+    #: Report metrics both without and with median scaling (the paper's † rows use the latter).
+    median_scaling: tuple[bool, ...] = (False, True)
+    camera_error_size: int = 256
+
+
+@dataclass
+class OptimConfig:
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    #: StepLR after this many epochs (monodepth2: 15 of 20); None keeps the rate constant.
+    step_size: int | None = None
+    gamma: float = 0.1
+
+
+@dataclass
+class AugmentConfig:
+    """monodepth2's colour augmentation of the network inputs (the loss targets stay unchanged)."""
+
+    color_prob: float = 0.5
+    brightness: float = 0.2
+    contrast: float = 0.2
+    saturation: float = 0.2
+    hue: float = 0.1
+
+
+LENS_NAMES = ("front", "back")
+
+
+# ---------------------------------------------------------------------------------------- module
+class Depth360Module(L.LightningModule):
+    """Depth, pose and camera networks trained with J.
+
+    Args:
+        lens_size: ``(h, w)`` of one lens image fed to the networks.
+        n_lenses: 2 for the dual-fisheye camera (front | back), 1 for a single camera.
+        num_layers: ResNet depth of the depth and pose encoders (18 in the paper).
+        depth_weights, pose_weights: optional local torchvision ResNet weight files.
+        min_depth, max_depth: range of ``disp_to_depth`` (indoor 0.1-20 m, KITTI 0.1-100 m).
+        pose_input: ``spherical`` (both lenses side by side, the full 360 view) or ``front``.
+        rig, camera, loss, optim, augment, evaluation: see the config dataclasses.
+        log_images_every_n_steps: image panels for the dashboards (0 = never).
+    """
+
+    def __init__(
+        self,
+        lens_size: tuple[int, int] = (128, 128),
+        n_lenses: int = 2,
+        num_layers: int = 18,
+        depth_weights: str | None = None,
+        pose_weights: str | None = None,
+        min_depth: float = 0.1,
+        max_depth: float = 20.0,
+        pose_input: str = "spherical",
+        rig: Mapping | None = None,
+        camera: Mapping | None = None,
+        loss: Mapping | None = None,
+        optim: Mapping | None = None,
+        augment: Mapping | None = None,
+        evaluation: Mapping | None = None,
+        log_images_every_n_steps: int = 0,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        if n_lenses not in (1, 2):
+            raise ValueError(f"n_lenses: expected 1 or 2, got {n_lenses}")
+        if pose_input not in ("spherical", "front"):
+            raise ValueError(f"pose_input: expected 'spherical' or 'front', got {pose_input!r}")
+        self.lens_size = (int(lens_size[0]), int(lens_size[1]))
+        if self.lens_size[0] % 32 or self.lens_size[1] % 32:
+            raise ValueError(f"lens_size: expected multiples of 32 (ResNet strides), got {self.lens_size}")
+        self.n_lenses = n_lenses
+        self.min_depth, self.max_depth = float(min_depth), float(max_depth)
+        self.pose_input = pose_input
+        self.rig = CameraRig(**dict(rig or {}))
+        self.camera_cfg: CameraConfig = from_mapping(CameraConfig, camera, "camera")
+        self.loss_cfg: LossConfig = from_mapping(LossConfig, loss, "loss")
+        self.optim_cfg: OptimConfig = from_mapping(OptimConfig, optim, "optim")
+        self.augment_cfg: AugmentConfig = from_mapping(AugmentConfig, augment, "augment")
+        self.eval_cfg: EvalConfig = from_mapping(EvalConfig, evaluation, "evaluation")
+        self.log_images_every_n_steps = log_images_every_n_steps
+        if self.loss_cfg.blending and n_lenses == 1:
+            self.loss_cfg.blending = False  # nothing to blend with a single camera
+
+        # Networks (monodepth2's structure; f_cam on the depth encoder's last features).
+        self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights)
+        self.depth_decoder = DepthDecoder(self.depth_encoder.num_ch_enc, scales=(0, 1, 2, 3))
+        self.pose_net = PoseNet(num_layers, pose_weights)
+        self.camera_head = (
+            CameraHead.for_image_size(self.lens_size, self.camera_cfg.n_segments)
+            if self.camera_cfg.model == "learned"
+            else None
+        )
+        self._register_fixed_camera()
+        self.register_buffer("T_fb", self.rig.T_fb(), persistent=False)
+        self.register_buffer("T_rf", self.rig.T_rf(), persistent=False)
+        self.register_buffer("T_rb", self.rig.T_rb(), persistent=False)
+        disc = footprint_disc(self.loss_cfg.footprint_diameter, self.loss_cfg.footprint_points)
+        self.register_buffer("footprint", disc, persistent=False)
+        a = self.augment_cfg
+        self.color_aug = KA.ColorJitter(a.brightness, a.contrast, a.saturation, a.hue, p=a.color_prob)
+        self.val_metrics = nn.ModuleDict()
+        self.test_metrics = nn.ModuleDict()
+        self._test_names: list[str] = []
+        self._test_lenses: list[list[Lens] | None] = []
+        self._skipped = 0
+
+    # ------------------------------------------------------------------ cameras
+    def _register_fixed_camera(self) -> None:
+        cfg = self.camera_cfg
+        if cfg.model == "known":
+            names = LENS_NAMES[: self.n_lenses] if self.n_lenses == 2 else (next(iter(cfg.known)),)
+            missing = [n for n in names if n not in cfg.known]
+            if missing:
+                raise ValueError(f"camera.known: missing lens(es) {missing}; expected keys {list(names)}")
+            cams = [axisymmetric_from_lens(Lens.from_dict(cfg.known[n]), cfg.n_segments) for n in names]
+            for key in "bhro":
+                self.register_buffer(
+                    f"known_{key}", torch.cat([getattr(c, key) for c in cams]), persistent=False
+                )
+        elif cfg.model == "pinhole":
+            fx, fy, cx, cy = cfg.pinhole
+            self.register_buffer(
+                "pinhole_K", PinholeCamera.from_normalised(fx, fy, cx, cy).K[0], persistent=False
+            )
+
+    def predict_cameras(
+        self,
+        features: torch.Tensor | None,
+        batch: int,
+        flipped: torch.Tensor | None = None,
+        features_flip=None,
+    ) -> list[CameraModel]:
+        """One camera batch per lens.
+
+        Args:
+            features: ``(B * L, 512, h', w')`` last depth-encoder features (learned camera only),
+                ordered sample-major (sample b's lens l at ``b * L + l``).
+            batch: B.
+            flipped: ``(B,)`` bool, the sample was mirrored (fixed cameras mirror their principal point).
+            features_flip: features of the mirrored images for flip-averaging (learned, evaluation).
+        """
+        cfg, n = self.camera_cfg, self.n_lenses
+        if cfg.model == "learned":
+            if features_flip is not None:
+                params = self.camera_head.forward_flip_averaged(features, features_flip)
+            else:
+                params = self.camera_head(features)
+            params = params.view(batch, n, -1)
+            return [
+                AxisymmetricCamera.from_network(
+                    params[:, lens],
+                    r_range=cfg.r_range,
+                    o_range=cfg.o_range,
+                    slope_scale=cfg.slope_scale,
+                    min_width=cfg.min_width,
+                    lookup=cfg.lookup,  # type: ignore[arg-type]
+                )
+                for lens in range(n)
+            ]
+        sign = None
+        if flipped is not None:
+            sign = 1.0 - 2.0 * flipped.to(self.dtype_).view(batch, 1)
+        if cfg.model == "known":
+            cams = []
+            for lens in range(n):
+                b, h = (getattr(self, f"known_{k}")[lens].expand(batch, -1) for k in "bh")
+                r = self.known_r[lens].expand(batch, -1)
+                o = self.known_o[lens].expand(batch, -1).clone()
+                if sign is not None:
+                    o[:, :1] = o[:, :1] * sign
+                cams.append(AxisymmetricCamera(b, h, r, o, lookup=cfg.lookup, validate=False))  # type: ignore[arg-type]
+            return cams
+        if cfg.model == "half_sphere":
+            return [HalfSphereCamera(batch, device=self.device, dtype=self.dtype_) for _ in range(n)]
+        K = self.pinhole_K.expand(batch, 3, 3).clone()
+        if sign is not None:
+            K[:, 0, 2] = K[:, 0, 2] * sign[:, 0]
+        return [PinholeCamera(K) for _ in range(n)]
+
+    @property
+    def dtype_(self) -> torch.dtype:
+        return self.T_fb.dtype
+
+    # ------------------------------------------------------------------ networks
+    def predict_depth(self, images: torch.Tensor) -> tuple[list[torch.Tensor], dict[int, torch.Tensor]]:
+        """``images (N, 3, h, w)`` -> encoder features and ``{scale: disparity (N, 1, h/2^s, w/2^s)}``."""
+        features = self.depth_encoder(images)
+        return features, self.depth_decoder(features)
+
+    def depth_at_input_size(self, disp: torch.Tensor) -> torch.Tensor:
+        """Upsample a disparity to the lens size (monodepth2's multi-scale trick) and convert to depth."""
+        if disp.shape[-2:] != self.lens_size:
+            disp = F.interpolate(disp, self.lens_size, mode="bilinear", align_corners=False)
+        return disp_to_depth(disp, self.min_depth, self.max_depth)[1]
+
+    def _pose_image(self, images: torch.Tensor) -> torch.Tensor:
+        """``(B, L, 3, h, w)`` -> the pose net's view: lenses side by side, or the front lens."""
+        if self.pose_input == "front" or self.n_lenses == 1:
+            return images[:, 0]
+        return torch.cat(list(images.unbind(1)), dim=-1)
+
+    def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+        """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``.
+
+        As monodepth2, the pose net always sees the pair in temporal order and the transform is
+        inverted for sources before the target.
+        """
+        before = (offset < 0).view(-1, 1, 1, 1)
+        a, b = self._pose_image(target), self._pose_image(source)
+        first, second = torch.where(before, b, a), torch.where(before, a, b)
+        axis_angle, translation = self.pose_net(first, second)
+        T = pose_from_axis_angle(axis_angle, translation)
+        return torch.where(before.view(-1, 1, 1), invert_transform(T), T)
+
+    # ------------------------------------------------------------------ the warps (eq. trans)
+    def lens_transform(self, lens: int) -> torch.Tensor:
+        """``(4, 4)``: front lens frame -> frame of ``lens`` (T_fb for the back lens)."""
+        return self.T_fb if lens == 1 else torch.eye(4, device=self.device, dtype=self.T_fb.dtype)
+
+    def source_lenses(self, target_lens: int) -> list[int]:
+        """Lenses of B that reconstruct lens ``target_lens`` of A: both with blending, else the same."""
+        return list(range(self.n_lenses)) if self.loss_cfg.blending else [target_lens]
+
+    def reconstructions(
+        self,
+        points: list[torch.Tensor],
+        cameras: list[CameraModel],
+        T_AB: torch.Tensor,
+        sources: torch.Tensor,
+        source_mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The reconstructions I_hat^{B^beta}_{A^alpha} of every target lens.
+
+        Args:
+            points: per target lens alpha, ``(B, 3, h, w)`` points Q_{A^alpha} in lens alpha's frame.
+            cameras: per lens, its camera (the camera of lens beta projects into I_{B^beta}).
+            T_AB: ``(B, S, 4, 4)`` A^f -> B^f for each source frame.
+            sources: ``(B, S, L, 3, h, w)`` source images.
+            source_mask: ``(B, L, 1, h, w)`` bool mask M of each lens (valid source pixels).
+
+        Returns:
+            recon ``(B, L, R, 3, h, w)`` and valid ``(B, L, R, 1, h, w)`` with R = S x (number of
+            source lenses), ordered source-frame-major.
+        """
+        recon, valid = [], []
+        n_src = sources.shape[1]
+        for alpha, q in enumerate(points):
+            T_alpha_inv = invert_transform(self.lens_transform(alpha).unsqueeze(0))[0]
+            rec_a, val_a = [], []
+            for s in range(n_src):
+                for beta in self.source_lenses(alpha):
+                    T = self.lens_transform(beta) @ T_AB[:, s] @ T_alpha_inv  # (B, 4, 4)
+                    grid, in_view = cameras[beta].project(transform_points(T, q))
+                    img = F.grid_sample(sources[:, s, beta], grid, padding_mode="border", align_corners=False)
+                    src_ok = F.grid_sample(
+                        source_mask[:, beta].to(img.dtype), grid, mode="nearest", align_corners=False
+                    )
+                    rec_a.append(img)
+                    val_a.append(in_view & (src_ok > 0.5))
+            recon.append(torch.stack(rec_a, 1))
+            valid.append(torch.stack(val_a, 1))
+        return torch.stack(recon, 1), torch.stack(valid, 1)
+
+    def footprint_depth(
+        self, poses: torch.Tensor, valid: torch.Tensor, lens: int, camera: CameraModel
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sparse footprint depth D_bar of one lens (eq. dabar) through its current camera.
+
+        Args:
+            poses: ``(B, K, 3)`` robot poses within +-M_r steps in robot frame A; valid ``(B, K)``.
+        """
+        pts = footprint_points(poses, self.footprint)  # (B, 3, K * P)
+        per_step = self.footprint.shape[0]
+        keep = valid.repeat_interleave(per_step, dim=1).unsqueeze(1)  # (B, 1, K * P)
+        T_r = (self.T_rf if lens == 0 else self.T_rb).unsqueeze(0).expand(poses.shape[0], 4, 4)
+        pts = transform_points(T_r, pts)
+        # Steps outside the sequence: put their points behind the lens, where projection rejects them.
+        pts = torch.where(keep, pts, torch.tensor([0.0, 0.0, -1.0], device=pts.device).view(1, 3, 1))
+        return sparse_depth(camera, pts, *self.lens_size)
+
+    # ------------------------------------------------------------------ training
+    def _augment(self, *groups: torch.Tensor) -> list[torch.Tensor]:
+        """Colour-jitter the network inputs, one draw per sample shared by all its images.
+
+        Each group is ``(B, ..., 3, h, w)``; the images of a sample are tiled side by side so kornia
+        draws one set of parameters per sample.
+        """
+        if not self.training or self.augment_cfg.color_prob <= 0:
+            return list(groups)
+        b = groups[0].shape[0]
+        flat = [g.reshape(b, -1, *g.shape[-3:]) for g in groups]
+        counts = [f.shape[1] for f in flat]
+        tiled = torch.cat([torch.cat(list(f.unbind(1)), dim=-1) for f in flat], dim=-1)
+        out = self.color_aug(tiled)
+        pieces = out.split(self.lens_size[1], dim=-1)
+        result, start = [], 0
+        for g, c in zip(groups, counts):
+            result.append(torch.stack(pieces[start : start + c], 1).reshape(g.shape))
+            start += c
+        return result
+
+    def real_losses(self, batch: dict[str, torch.Tensor]) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+        """J_bimg, J_fcl, J_lbl, J_pose and J_sm on a batch of real sequence samples."""
+        cfg = self.loss_cfg
+        target, sources, mask = batch["target"], batch["sources"], batch["mask"]
+        b, n = target.shape[:2]
+        target_in, sources_in = self._augment(target, sources)
+        features, disps = self.predict_depth(target_in.flatten(0, 1))
+        cameras = self.predict_cameras(features[-1], b, batch.get("flipped"))
+        n_src = sources.shape[1]
+        T_AB = torch.stack(
+            [
+                self.predict_pose(target_in, sources_in[:, s], batch["source_offsets"][:, s])
+                for s in range(n_src)
+            ],
+            1,
+        )
+        losses: dict[str, torch.Tensor] = {}
+        zero = target.new_zeros(())
+        j_bimg = j_lbl = j_fcl = j_sm = zero
+        extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
+        for scale in cfg.scales:
+            depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
+            points = [cameras[a].backproject(depth[:, a]) for a in range(n)]
+            in_view = [cameras[a].in_view(*self.lens_size) & mask[:, a] for a in range(n)]
+            if cfg.image:
+                recon, valid = self.reconstructions(points, cameras, T_AB, sources, mask)
+                for a in range(n):
+                    errors = torch.cat(
+                        [
+                            photometric_error(
+                                recon[:, a, r],
+                                target[:, a],
+                                ssim_weight=cfg.ssim_weight,
+                                l1_weight=cfg.l1_weight,
+                            )
+                            for r in range(recon.shape[2])
+                        ],
+                        dim=1,
+                    )
+                    src_valid = valid[:, a, :, 0]
+                    if cfg.automask:
+                        identity = torch.cat(
+                            [
+                                photometric_error(
+                                    sources[:, s, a],
+                                    target[:, a],
+                                    ssim_weight=cfg.ssim_weight,
+                                    l1_weight=cfg.l1_weight,
+                                )
+                                for s in range(n_src)
+                            ],
+                            dim=1,
+                        )
+                        identity = identity + 1e-5 * torch.randn_like(identity)  # break ties as monodepth2
+                        errors = torch.cat([errors, identity], 1)
+                        src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
+                    loss_a, _, choice = min_reprojection_loss(errors, src_valid, in_view[a])
+                    j_bimg = j_bimg + loss_a / len(cfg.scales)
+                    if scale == 0:
+                        extras.setdefault("recon", recon)
+                        extras.setdefault("choice", []).append(choice)
+            if cfg.lbl:
+                for a in range(n):
+                    j_lbl = j_lbl + lower_boundary_loss(points[a], in_view[a], self.rig.h_cam) / len(
+                        cfg.scales
+                    )
+            if cfg.fcl and "footprint_poses" in batch:
+                for a in range(n):
+                    with torch.no_grad():
+                        gt, gt_mask = self.footprint_depth(
+                            batch["footprint_poses"], batch["footprint_valid"], a, cameras[a]
+                        )
+                    j_fcl = j_fcl + footprint_consistency_loss(depth[:, a], gt, gt_mask & in_view[a]) / len(
+                        cfg.scales
+                    )
+                    if scale == 0:
+                        extras.setdefault("footprint", []).append(gt_mask)
+            if cfg.smooth:
+                disp_s = disps[scale]
+                img_s = F.interpolate(target.flatten(0, 1), disp_s.shape[-2:], mode="area")
+                mask_s = F.interpolate(mask.flatten(0, 1).float(), disp_s.shape[-2:], mode="area") > 0.999
+                j_sm = j_sm + smoothness_loss(disp_s, img_s, mask_s) / (2**scale) / len(cfg.scales)
+        if cfg.image:
+            losses["J_bimg"] = j_bimg
+        if cfg.fcl and "footprint_poses" in batch:
+            losses["J_fcl"] = j_fcl
+        if cfg.lbl:
+            losses["J_lbl"] = j_lbl
+        if cfg.smooth:
+            losses["J_sm"] = j_sm
+        if cfg.pose and "T_ref" in batch:
+            losses["J_pose"] = sum(pose_loss(T_AB[:, s], batch["T_ref"][:, s]) for s in range(n_src)) / n_src
+        extras["T_AB"] = T_AB
+        return losses, extras
+
+    def sim_losses(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """J_depth on a batch of simulator pairs (summed over lenses, averaged over scales)."""
+        cfg = self.loss_cfg
+        image, gt, mask = batch["image"], batch["depth"], batch["mask"]
+        b, n = image.shape[:2]
+        (image_in,) = self._augment(image)
+        _, disps = self.predict_depth(image_in.flatten(0, 1))
+        total = image.new_zeros(())
+        for scale in cfg.scales:
+            depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
+            for a in range(n):
+                total = total + alhashim_depth_loss(
+                    depth[:, a],
+                    gt[:, a],
+                    mask[:, a],
+                    min_depth=self.min_depth,
+                    max_depth=self.max_depth,
+                    l1_weight=cfg.depth_l1_weight,
+                    grad_weight=cfg.depth_grad_weight,
+                    ssim_weight=cfg.depth_ssim_weight,
+                ) / len(cfg.scales)
+        return {"J_depth": total}
+
+    def objective(self, losses: dict[str, torch.Tensor]) -> torch.Tensor:
+        """J = J_bimg + l_d J_depth + l_f (J_fcl + J_lbl) + l_p J_pose + l_s J_sm."""
+        cfg = self.loss_cfg
+        weights = {
+            "J_bimg": 1.0,
+            "J_depth": cfg.lambda_depth,
+            "J_fcl": cfg.lambda_floor,
+            "J_lbl": cfg.lambda_floor,
+            "J_pose": cfg.lambda_pose,
+            "J_sm": cfg.lambda_smooth,
+        }
+        if not losses:
+            raise ValueError("loss: every term is switched off (or no batch feeds the active terms)")
+        return sum(weights[k] * v for k, v in losses.items())
+
+    def training_step(self, batch: dict[str, dict[str, torch.Tensor]], batch_idx: int) -> torch.Tensor:
+        validate_batch(batch)
+        cfg = self.loss_cfg
+        losses: dict[str, torch.Tensor] = {}
+        extras: dict[str, Any] = {}
+        wants_real = cfg.image or cfg.fcl or cfg.lbl or cfg.pose or cfg.smooth
+        if "real" in batch and wants_real:
+            real, extras = self.real_losses(batch["real"])
+            losses.update(real)
+        if "sim" in batch and cfg.depth:
+            losses.update(self.sim_losses(batch["sim"]))
+        total = self.objective(losses)
+        bs = next(iter(batch.values()))["mask"].shape[0]
+        self.log_dict({f"train/{k}": v.detach() for k, v in losses.items()}, batch_size=bs)
+        self.log("train/J", total.detach(), prog_bar=True, batch_size=bs)
+        skipped = sum(int(part.get("skipped", torch.zeros(1)).sum()) for part in batch.values())
+        if skipped:
+            self._skipped += skipped
+            self.log("data/skipped_samples", float(self._skipped), batch_size=bs)
+        if self.log_images_every_n_steps and self.global_step % self.log_images_every_n_steps == 0 and extras:
+            self.log_panels(batch, extras)
+        return total
+
+    def log_panels(self, batch: dict, extras: dict) -> None:
+        """Image panels for the dashboard (implemented by the logging hooks; a no-op without W&B)."""
+        from depth360.dashboard import log_training_panels
+
+        log_training_panels(self, batch, extras)
+
+    # ------------------------------------------------------------------ evaluation
+    def predict_eval(self, images: torch.Tensor) -> tuple[torch.Tensor, list[CameraModel]]:
+        """Depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
+        b, n = images.shape[:2]
+        flat = images.flatten(0, 1)
+        features, disps = self.predict_depth(flat)
+        depth = disp_to_depth(disps[0], self.min_depth, self.max_depth)[1].view(b, n, 1, *self.lens_size)
+        features_flip = None
+        if self.camera_cfg.model == "learned" and self.camera_cfg.flip_average_at_eval:
+            features_flip = self.depth_encoder(torch.flip(flat, dims=[-1]))[-1]
+        cameras = self.predict_cameras(features[-1], b, None, features_flip)
+        return depth, cameras
+
+    def _make_metrics(self, names: list[str]) -> nn.ModuleDict:
+        e = self.eval_cfg
+        metrics = nn.ModuleDict()
+        for name in names:
+            group = nn.ModuleDict()
+            for ms in e.median_scaling:
+                tag = "ms" if ms else "raw"
+                group[tag] = DepthMetrics(median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth)
+                group[f"floor_{tag}"] = DepthMetrics(
+                    median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth
+                )
+            if self.camera_cfg.model in ("learned", "known"):
+                group["camera"] = MeanCamera(self.n_lenses, self.camera_cfg.n_segments)
+            metrics[name] = group
+        return metrics.to(self.device)
+
+    def on_validation_start(self) -> None:
+        names = self.trainer.datamodule.val_names() if self.trainer.datamodule is not None else ["sim"]
+        self.val_metrics = self._make_metrics(names)
+        self._val_names = names
+
+    def on_test_start(self) -> None:
+        dm = self.trainer.datamodule
+        self._test_names = dm.test_names() if dm is not None else ["sim"]
+        self.test_metrics = self._make_metrics(self._test_names)
+        cams = dm.test_cameras() if dm is not None else [None] * len(self._test_names)
+        self._test_lenses = [_lenses_from_camera_json(c, self.n_lenses) for c in cams]
+
+    def _eval_step(self, batch: dict, group: nn.ModuleDict) -> None:
+        images = batch["image"] if "image" in batch else batch["target"]
+        depth, cameras = self.predict_eval(images)
+        gt, mask = batch["depth"], batch["mask"] & (batch["depth"] > 0)
+        floor = batch.get("floor")
+        b = depth.shape[0]
+        for tag in [k for k in group if not k.startswith("floor") and k != "camera"]:
+            group[tag].update(depth.view(b, -1), gt.view(b, -1), mask.view(b, -1))
+            if floor is not None:
+                group[f"floor_{tag}"].update(depth.view(b, -1), gt.view(b, -1), (mask & floor).view(b, -1))
+        if "camera" in group:
+            group["camera"].update(cameras)
+
+    def validation_step(self, batch: dict, batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._eval_step(batch, self.val_metrics[self._val_names[dataloader_idx]])
+
+    def test_step(self, batch: dict, batch_idx: int, dataloader_idx: int = 0) -> None:
+        self._eval_step(batch, self.test_metrics[self._test_names[dataloader_idx]])
+
+    def _log_metrics(
+        self, stage: str, metrics: nn.ModuleDict, lenses: list | None = None
+    ) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for i, (name, group) in enumerate(metrics.items()):
+            for tag, metric in group.items():
+                if tag == "camera":
+                    continue
+                if float(metric.count) == 0 and not torch.distributed.is_initialized():
+                    continue
+                values = metric.compute()
+                prefix = f"{stage}/{name}/floor" if tag.startswith("floor") else f"{stage}/{name}"
+                suffix = "_ms" if tag.endswith("ms") else ""
+                for k, v in values.items():
+                    out[f"{prefix}/{k}{suffix}"] = float(v)
+                metric.reset()
+            if "camera" in group:
+                cams = group["camera"].compute()
+                group["camera"].reset()
+                true = lenses[i] if lenses else None
+                if true:
+                    for lens_name, cam, lens in zip(LENS_NAMES, cams, true):
+                        size = self.eval_cfg.camera_error_size
+                        for k, v in camera_errors(cam, lens, size).items():
+                            out[f"{stage}/{name}/camera/{lens_name}/{k}"] = v
+        if out:
+            self.log_dict(out, sync_dist=False)
+        return out
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics("val", self.val_metrics)
+
+    def on_test_epoch_end(self) -> None:
+        self.test_results = self._log_metrics("test", self.test_metrics, self._test_lenses)
+
+    # ------------------------------------------------------------------ optimisation
+    def configure_optimizers(self):
+        cfg = self.optim_cfg
+        opt = torch.optim.Adam(self.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        if cfg.step_size is None:
+            return opt
+        sched = torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_size, gamma=cfg.gamma)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "epoch"}}
+
+    def on_train_end(self) -> None:
+        if self._skipped:
+            print(f"[depth360] skipped {self._skipped} bad samples during training (on_error=skip)")
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def validate_batch(batch: Mapping[str, Any], prefix: str = "batch") -> None:
+    """NaN/inf anywhere in a batch is an error naming the field (before it poisons the weights)."""
+    for key, value in batch.items():
+        name = f"{prefix}.{key}"
+        if isinstance(value, Mapping):
+            validate_batch(value, name)
+        elif isinstance(value, torch.Tensor) and value.is_floating_point():
+            check_finite(name, value)
+
+
+def _lenses_from_camera_json(data: dict | None, n_lenses: int) -> list[Lens] | None:
+    if not data or "lenses" not in data:
+        return None
+    names = LENS_NAMES[:n_lenses] if n_lenses == 2 else tuple(data["lenses"])[:1]
+    try:
+        return [Lens.from_dict(data["lenses"][n]["lens"]) for n in names]
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+__all__ = [
+    "AugmentConfig",
+    "CameraConfig",
+    "Depth360Module",
+    "EvalConfig",
+    "LossConfig",
+    "OptimConfig",
+    "count_parameters",
+    "validate_batch",
+]

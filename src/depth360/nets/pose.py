@@ -1,0 +1,129 @@
+"""Pose network: a ResNet on a stacked image pair and monodepth2's pose decoder (paper §IV)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from depth360.nets.encoder import ENCODER_STRIDE, ResnetEncoder
+from depth360.utils.checks import check_shape
+
+_SQUEEZE_CHANNELS = 256
+# Keeps the initial motion estimates near zero (identity pose), so that early training warps
+# the source images only slightly (monodepth2's scaling).
+_POSE_SCALE = 0.01
+
+
+class PoseDecoder(nn.Module):
+    """Last encoder feature map(s) -> axis-angle rotations and translations.
+
+    1x1 squeeze conv (``num_ch_enc[-1] -> 256``) + ReLU per input, concat, two 3x3 convs (256) +
+    ReLU, 1x1 conv to ``6 F``, spatial mean, times 0.01.
+
+    Args:
+        num_ch_enc: encoder channels (only the last is used).
+        num_input_features: number of encoder outputs concatenated (1 for a stacked-pair encoder).
+        num_frames_to_predict_for: ``F`` poses predicted at once.
+        stride: stride of the two 3x3 convs.
+    """
+
+    def __init__(
+        self,
+        num_ch_enc: Sequence[int],
+        num_input_features: int = 1,
+        num_frames_to_predict_for: int = 1,
+        stride: int = 1,
+    ) -> None:
+        super().__init__()
+        if num_input_features < 1 or num_frames_to_predict_for < 1 or stride < 1:
+            raise ValueError(
+                "num_input_features, num_frames_to_predict_for, stride: expected >= 1, got "
+                f"{num_input_features}, {num_frames_to_predict_for}, {stride}"
+            )
+        self.num_ch_enc = [int(c) for c in num_ch_enc]
+        self.num_input_features = num_input_features
+        self.num_frames = num_frames_to_predict_for
+        self.squeeze = nn.Conv2d(self.num_ch_enc[-1], _SQUEEZE_CHANNELS, kernel_size=1)
+        self.pose_convs = nn.ModuleList(
+            [
+                nn.Conv2d(
+                    num_input_features * _SQUEEZE_CHANNELS, 256, kernel_size=3, stride=stride, padding=1
+                ),
+                nn.Conv2d(256, 256, kernel_size=3, stride=stride, padding=1),
+                nn.Conv2d(256, 6 * num_frames_to_predict_for, kernel_size=1),
+            ]
+        )
+        self.relu = nn.ReLU()
+
+    def forward(
+        self, features: Sequence[Sequence[torch.Tensor]] | Sequence[torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Encoder outputs -> ``(axis_angle, translation)``, each ``(B, F, 1, 3)``.
+
+        Args:
+            features: ``num_input_features`` encoder outputs (lists of feature maps; only the last
+                map ``(B, num_ch_enc[-1], h, w)`` of each is used). With one input, the encoder's
+                list itself is accepted too.
+        """
+        if isinstance(features, Sequence) and features and isinstance(features[0], torch.Tensor):
+            features = [features]  # a single encoder output
+        last = self._last_maps(features)
+        x = torch.cat([self.relu(self.squeeze(f)) for f in last], dim=1)
+        for i, conv in enumerate(self.pose_convs):
+            x = conv(x)
+            if i < len(self.pose_convs) - 1:
+                x = self.relu(x)
+        out = _POSE_SCALE * x.mean(dim=(2, 3)).view(-1, self.num_frames, 1, 6)
+        return out[..., :3], out[..., 3:]
+
+    def _last_maps(self, features: object) -> list[torch.Tensor]:
+        n, c = self.num_input_features, self.num_ch_enc[-1]
+        msg = f"features: expected {n} encoder output(s), each ending in a (B, {c}, h, w) map"
+        if isinstance(features, torch.Tensor) or not isinstance(features, Sequence) or len(features) != n:
+            raise ValueError(f"{msg}, got {type(features).__name__}")
+        last = []
+        for f in features:
+            if isinstance(f, torch.Tensor) or not isinstance(f, Sequence) or not f:
+                raise ValueError(f"{msg}, got an item of type {type(f).__name__}")
+            m = f[-1]
+            if not isinstance(m, torch.Tensor) or m.dim() != 4 or m.shape[1] != c:
+                got = tuple(m.shape) if isinstance(m, torch.Tensor) else type(m).__name__
+                raise ValueError(f"{msg}, got {got}")
+            last.append(m)
+        if len({tuple(m.shape) for m in last}) > 1:
+            raise ValueError(f"{msg} of one shape, got {[tuple(m.shape) for m in last]}")
+        return last
+
+
+class PoseNet(nn.Module):
+    """A separate ResNet encoder on the stacked pair ``[image_a, image_b]`` + :class:`PoseDecoder`.
+
+    Args:
+        num_layers: ResNet depth (18, 34, 50).
+        weights_path: optional local torchvision ResNet ``state_dict`` (see :class:`ResnetEncoder`).
+    """
+
+    def __init__(self, num_layers: int = 18, weights_path: str | os.PathLike | None = None) -> None:
+        super().__init__()
+        self.encoder = ResnetEncoder(num_layers, num_input_images=2, weights_path=weights_path)
+        self.decoder = PoseDecoder(self.encoder.num_ch_enc, num_input_features=1, num_frames_to_predict_for=1)
+
+    def forward(self, image_a: torch.Tensor, image_b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``image_a, image_b (B, 3, H, W)`` -> ``(axis_angle (B, 3), translation (B, 3))``.
+
+        The pair is ordered: swapping the images gives a different (ideally the inverse) motion.
+        Which way the motion maps (a -> b or b -> a) is fixed by how the training loss uses it;
+        ``depth360.geometry.pose_from_axis_angle`` builds the 4x4 transform.
+        """
+        dims = check_shape("image_a", image_a, ("B", 3, "H", "W"))
+        check_shape("image_b", image_b, tuple(image_a.shape))
+        if dims["H"] % ENCODER_STRIDE or dims["W"] % ENCODER_STRIDE or not dims["H"] or not dims["W"]:
+            raise ValueError(
+                f"image_a: expected shape (B, 3, H, W) with H, W positive multiples of {ENCODER_STRIDE}, "
+                f"got {tuple(image_a.shape)}"
+            )
+        axis_angle, translation = self.decoder(self.encoder(torch.cat([image_a, image_b], dim=1)))
+        return axis_angle[:, 0, 0], translation[:, 0, 0]

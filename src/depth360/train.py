@@ -1,0 +1,53 @@
+"""What ``train.py`` runs: build everything from the Hydra config, fit, test, print the table."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import hydra
+import lightning as L
+from omegaconf import DictConfig, OmegaConf
+
+from depth360.metrics import format_table
+
+log = logging.getLogger(__name__)
+
+
+def _instantiate_group(cfg: DictConfig | None) -> list:
+    if not cfg:
+        return []
+    return [hydra.utils.instantiate(c, _convert_="all") for c in cfg.values() if c is not None]
+
+
+def run(cfg: DictConfig) -> float | None:
+    """Fit and test as configured; returns the optimised metric (for sweepers) when available."""
+    start = time.time()
+    L.seed_everything(cfg.seed, workers=True)
+    datamodule = hydra.utils.instantiate(cfg.data, _convert_="all")
+    model = hydra.utils.instantiate(cfg.model, _convert_="all")
+    loggers = _instantiate_group(cfg.get("logger"))
+    callbacks = _instantiate_group(cfg.get("callbacks"))
+    trainer = hydra.utils.instantiate(
+        cfg.trainer, logger=loggers or False, callbacks=callbacks, _convert_="all"
+    )
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    for lg in loggers:
+        lg.log_hyperparams(resolved)  # the whole config, on every dashboard
+    trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    results: dict[str, float] = {k: float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
+    if cfg.get("test", True):
+        ckpt = None
+        if cfg.get("test_ckpt", "best") == "best" and trainer.checkpoint_callback is not None:
+            best = getattr(trainer.checkpoint_callback, "best_model_path", "")
+            ckpt = best or None
+        if ckpt is None and not trainer.fast_dev_run:
+            log.info("no best checkpoint; testing the final weights")
+        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
+        results.update(getattr(model, "test_results", {}) or {})
+        table = format_table(results)
+        print(
+            f"\nDepth360 test results ({cfg.task_name}, {time.time() - start:.0f} s):\n{table}\n", flush=True
+        )
+    monitor = cfg.get("optimized_metric")
+    return results.get(monitor) if monitor else None
