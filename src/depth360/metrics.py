@@ -22,13 +22,20 @@ DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 
 
 def per_image_depth_errors(
-    pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, *, median_scaling: bool = False
+    pred: torch.Tensor,
+    gt: torch.Tensor,
+    mask: torch.Tensor,
+    *,
+    median_scaling: bool = False,
+    clamp: tuple[float, float] | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Standard depth errors of each image.
 
     Args:
         pred, gt: ``(N, P)`` depths (flattened pixels of each image).
         mask: ``(N, P)`` bool valid GT pixels.
+        median_scaling: scale each prediction by ``median(gt) / median(pred)`` first.
+        clamp: clamp predictions to ``(min, max)`` after scaling (monodepth2's protocol).
 
     Returns:
         errors ``(N, 7)`` in :data:`DEPTH_METRICS` order and ``(N,)`` bool: the image has GT.
@@ -43,6 +50,8 @@ def per_image_depth_errors(
             / torch.where(mask, pred, nan).nanmedian(dim=1).values
         )
         pred = pred * torch.where(has, ratio, torch.ones_like(ratio)).unsqueeze(1)
+    if clamp is not None:
+        pred = pred.clamp(*clamp)
     m = mask.to(torch.float64)
     n = m.sum(1).clamp_min(1)
     safe_gt = torch.where(mask, gt, torch.ones_like(gt))
@@ -96,8 +105,13 @@ class DepthMetrics(Metric):
         n = pred.shape[0]
         gt = gt.reshape(n, -1)
         mask = mask.reshape(n, -1) & (gt > self.min_depth) & (gt < self.max_depth)
-        pred = pred.reshape(n, -1).clamp(self.min_depth, self.max_depth)
-        errors, has = per_image_depth_errors(pred, gt, mask, median_scaling=self.median_scaling)
+        errors, has = per_image_depth_errors(
+            pred.reshape(n, -1),
+            gt,
+            mask,
+            median_scaling=self.median_scaling,
+            clamp=(self.min_depth, self.max_depth),
+        )
         self.sums += errors[has].sum(0)
         self.count += has.sum()
 
@@ -136,6 +150,55 @@ class MeanCamera(Metric):
         return cams
 
 
+def snippet_ate(pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> torch.Tensor:
+    """Absolute trajectory error of pose snippets (SfMLearner / monodepth2 protocol).
+
+    The first positions are aligned, then one least-squares scale per snippet is applied.
+
+    Args:
+        pred_xyz, gt_xyz: ``(N, F, 3)`` camera positions of each snippet's frames in its first frame.
+
+    Returns:
+        ``(N,)`` RMSE over the frames of each snippet.
+    """
+    if pred_xyz.shape != gt_xyz.shape or pred_xyz.dim() != 3 or pred_xyz.shape[-1] != 3:
+        raise ValueError(
+            "pred_xyz, gt_xyz: expected equal shapes (N, F, 3), "
+            f"got {tuple(pred_xyz.shape)}, {tuple(gt_xyz.shape)}"
+        )
+    pred = pred_xyz.to(torch.float64)
+    gt = gt_xyz.to(torch.float64)
+    pred = pred + (gt[:, :1] - pred[:, :1])
+    scale = (gt * pred).sum(dim=(1, 2)) / (pred * pred).sum(dim=(1, 2)).clamp_min(1e-12)
+    err = pred * scale.view(-1, 1, 1) - gt
+    return torch.sqrt(err.square().sum(dim=2).sum(dim=1) / gt.shape[1])
+
+
+class ATEMetric(Metric):
+    """Mean and standard deviation of the snippet ATE over a test sequence."""
+
+    full_state_update = False
+    higher_is_better = False
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.add_state("total", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("total_sq", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+        self.add_state("count", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+
+    def update(self, pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> None:  # type: ignore[override]
+        ate = snippet_ate(pred_xyz, gt_xyz)
+        self.total += ate.sum()
+        self.total_sq += ate.square().sum()
+        self.count += ate.numel()
+
+    def compute(self) -> dict[str, torch.Tensor]:
+        n = self.count.clamp_min(1)
+        mean = self.total / n
+        std = torch.sqrt((self.total_sq / n - mean.square()).clamp_min(0))
+        return {"ate_mean": mean, "ate_std": std}
+
+
 def camera_errors(camera, lens: Lens, size: int = 256) -> dict[str, float]:
     """Median and max ray-angle error (degrees) of ``camera`` against the true ``lens``."""
     err, mask = ray_angle_error(camera, lens, size, size)
@@ -153,7 +216,7 @@ def format_table(results: dict[str, float], title: str = "test") -> str:
             continue
         name = parts[-1]
         base = name[:-3] if name.endswith("_ms") else name
-        if base in DEPTH_METRICS:
+        if base in DEPTH_METRICS and "camera" not in parts:
             row = "/".join(parts[1:-1]) + (" (median-scaled)" if name.endswith("_ms") else "")
             rows.setdefault(row, {})[base] = float(value)
         else:

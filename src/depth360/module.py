@@ -47,7 +47,7 @@ from depth360.losses import (
     pose_loss,
     smoothness_loss,
 )
-from depth360.metrics import DepthMetrics, MeanCamera, camera_errors
+from depth360.metrics import ATEMetric, DepthMetrics, MeanCamera, camera_errors
 from depth360.nets import CameraHead, DepthDecoder, PoseNet, ResnetEncoder, disp_to_depth
 from depth360.utils.checks import check_finite
 
@@ -454,10 +454,23 @@ class Depth360Module(L.LightningModule):
         zero = target.new_zeros(())
         j_bimg = j_lbl = j_fcl = j_sm = zero
         extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
+        # Rays depend on the camera only: one evaluation per lens serves every scale.
+        rays, in_view = [], []
+        for a in range(n):
+            r, v = cameras[a].rays(*self.lens_size)
+            rays.append(r)
+            in_view.append(v & mask[:, a])
+        use_fcl = cfg.fcl and "footprint_poses" in batch
+        if use_fcl:
+            with torch.no_grad():  # D_bar: pixel positions through the current camera, values Z
+                foot = [
+                    self.footprint_depth(batch["footprint_poses"], batch["footprint_valid"], a, cameras[a])
+                    for a in range(n)
+                ]
+            extras["footprint"] = [m for _, m in foot]
         for scale in cfg.scales:
             depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
-            points = [cameras[a].backproject(depth[:, a]) for a in range(n)]
-            in_view = [cameras[a].in_view(*self.lens_size) & mask[:, a] for a in range(n)]
+            points = [rays[a] * depth[:, a] for a in range(n)]  # f_backproj, eq. (bproj)
             if cfg.image:
                 recon, valid = self.reconstructions(points, cameras, T_AB, sources, mask)
                 for a in range(n):
@@ -500,17 +513,10 @@ class Depth360Module(L.LightningModule):
                     j_lbl = j_lbl + lower_boundary_loss(points[a], in_view[a], self.rig.h_cam) / len(
                         cfg.scales
                     )
-            if cfg.fcl and "footprint_poses" in batch:
-                for a in range(n):
-                    with torch.no_grad():
-                        gt, gt_mask = self.footprint_depth(
-                            batch["footprint_poses"], batch["footprint_valid"], a, cameras[a]
-                        )
-                    j_fcl = j_fcl + footprint_consistency_loss(depth[:, a], gt, gt_mask & in_view[a]) / len(
-                        cfg.scales
-                    )
-                    if scale == 0:
-                        extras.setdefault("footprint", []).append(gt_mask)
+            if use_fcl:
+                for a, (gt, gt_mask) in enumerate(foot):
+                    loss_a = footprint_consistency_loss(depth[:, a], gt, gt_mask & in_view[a])
+                    j_fcl = j_fcl + loss_a / len(cfg.scales)
             if cfg.smooth:
                 disp_s = disps[scale]
                 img_s = F.interpolate(target.flatten(0, 1), disp_s.shape[-2:], mode="area")
@@ -518,7 +524,7 @@ class Depth360Module(L.LightningModule):
                 j_sm = j_sm + smoothness_loss(disp_s, img_s, mask_s) / (2**scale) / len(cfg.scales)
         if cfg.image:
             losses["J_bimg"] = j_bimg
-        if cfg.fcl and "footprint_poses" in batch:
+        if use_fcl:
             losses["J_fcl"] = j_fcl
         if cfg.lbl:
             losses["J_lbl"] = j_lbl
@@ -609,11 +615,16 @@ class Depth360Module(L.LightningModule):
         cameras = self.predict_cameras(features[-1], b, None, features_flip)
         return depth, cameras
 
-    def _make_metrics(self, names: list[str]) -> nn.ModuleDict:
+    def _make_metrics(self, names: list[str], kinds: list[str] | None = None) -> nn.ModuleDict:
+        """One metric group per evaluation set; ``kinds[i] == "pose"`` makes an ATE group."""
         e = self.eval_cfg
         metrics = nn.ModuleDict()
-        for name in names:
+        for i, name in enumerate(names):
             group = nn.ModuleDict()
+            if kinds and kinds[i] == "pose":
+                group["ate"] = ATEMetric()
+                metrics[name] = group
+                continue
             for ms in e.median_scaling:
                 tag = "ms" if ms else "raw"
                 group[tag] = DepthMetrics(median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth)
@@ -633,14 +644,45 @@ class Depth360Module(L.LightningModule):
     def on_test_start(self) -> None:
         dm = self.trainer.datamodule
         self._test_names = dm.test_names() if dm is not None else ["sim"]
-        self.test_metrics = self._make_metrics(self._test_names)
+        kinds = dm.test_kinds() if dm is not None and hasattr(dm, "test_kinds") else None
+        self.test_metrics = self._make_metrics(self._test_names, kinds)
         cams = dm.test_cameras() if dm is not None else [None] * len(self._test_names)
         self._test_lenses = [_lenses_from_camera_json(c, self.n_lenses) for c in cams]
 
+    def snippet_positions(self, snippet: torch.Tensor) -> torch.Tensor:
+        """Camera positions of a frame snippet, chained from consecutive pose predictions.
+
+        Args:
+            snippet: ``(B, F, L, 3, h, w)`` consecutive frames.
+
+        Returns:
+            ``(B, F, 3)`` positions of each frame's (front) camera in the first frame's camera frame.
+        """
+        pose = torch.eye(4, device=snippet.device).expand(snippet.shape[0], 4, 4)
+        xyz = [pose[:, :3, 3]]
+        forward = torch.ones(snippet.shape[0], device=snippet.device)
+        for k in range(1, snippet.shape[1]):
+            T = self.predict_pose(snippet[:, k - 1], snippet[:, k], forward)  # points k-1 -> k
+            pose = pose @ invert_transform(T)  # camera k in frame 0
+            xyz.append(pose[:, :3, 3])
+        return torch.stack(xyz, 1)
+
     def _eval_step(self, batch: dict, group: nn.ModuleDict) -> None:
+        if "snippet" in batch:  # pose evaluation (KITTI odometry): ATE over frame snippets
+            gt = batch["gt_poses"]  # (B, F, 4, 4) camera-to-world
+            local = invert_transform(gt[:, 0]).unsqueeze(1) @ gt
+            group["ate"].update(self.snippet_positions(batch["snippet"]), local[..., :3, 3])
+            return
         images = batch["image"] if "image" in batch else batch["target"]
         depth, cameras = self.predict_eval(images)
         gt, mask = batch["depth"], batch["mask"] & (batch["depth"] > 0)
+        if "eval_mask" in batch:  # e.g. KITTI's Garg crop
+            mask = mask & batch["eval_mask"]
+        if gt.shape[-2:] != depth.shape[-2:]:  # evaluate at the GT's resolution (KITTI: full size)
+            b, n = depth.shape[:2]
+            disp = 1.0 / depth.flatten(0, 1)
+            disp = F.interpolate(disp, gt.shape[-2:], mode="bilinear", align_corners=False)
+            depth = (1.0 / disp).view(b, n, 1, *gt.shape[-2:])
         floor = batch.get("floor")
         b = depth.shape[0]
         for tag in [k for k in group if not k.startswith("floor") and k != "camera"]:
@@ -663,6 +705,11 @@ class Depth360Module(L.LightningModule):
         for i, (name, group) in enumerate(metrics.items()):
             for tag, metric in group.items():
                 if tag == "camera":
+                    continue
+                if tag == "ate":
+                    for k, v in metric.compute().items():
+                        out[f"{stage}/{name}/{k}"] = float(v)
+                    metric.reset()
                     continue
                 if float(metric.count) == 0 and not torch.distributed.is_initialized():
                     continue
@@ -694,7 +741,8 @@ class Depth360Module(L.LightningModule):
     # ------------------------------------------------------------------ optimisation
     def configure_optimizers(self):
         cfg = self.optim_cfg
-        opt = torch.optim.Adam(self.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        # The fused kernel is exact Adam, one pass over the parameters instead of several.
+        opt = torch.optim.Adam(self.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
         if cfg.step_size is None:
             return opt
         sched = torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_size, gamma=cfg.gamma)

@@ -49,6 +49,13 @@ _TOL = 1e-4
 _RIM_FLOOR = 1e-4
 
 
+def _radius(xy: torch.Tensor) -> torch.Tensor:
+    """``|(x, y)|`` of ``(..., 2)``; written out because linalg.vector_norm over a size-2 last
+    dimension is several times slower on the CPU (and its gradient is NaN at 0, which this one
+    also has - callers keep points off the origin)."""
+    return torch.sqrt(xy[..., 0] * xy[..., 0] + xy[..., 1] * xy[..., 1])
+
+
 def surface_lines(b: torch.Tensor, h: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Lines through consecutive breakpoints.
 
@@ -279,7 +286,7 @@ class AxisymmetricCamera(CameraModel):
     def unproject_uv(self, uv: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         self._check_uv(uv)
         xy = uv / self.r.unsqueeze(1) + self.o.unsqueeze(1)  # Part I
-        w = torch.linalg.vector_norm(xy, dim=-1)
+        w = _radius(xy)
         z = self.surface(w)  # Part II, eq. (min_back)
         # At the rim z -> 0 and the ray runs off to infinity; a floor at 1e-4 h_0 (89.99 degrees)
         # keeps out-of-view pixels finite, so masked losses never see inf * 0.
@@ -299,7 +306,7 @@ class AxisymmetricCamera(CameraModel):
         z = torch.clamp(z, self.h[:, -1:], self.h[:, :1])
         xy = big_xy * (z / z_safe).unsqueeze(-1)  # (w / W) [X, Y]
         uv = (xy - self.o.unsqueeze(1)) * self.r.unsqueeze(1)  # Part I inverse
-        w = torch.linalg.vector_norm(xy, dim=-1)
+        w = _radius(xy)
         valid = front & (w <= self.b[:, -1:] + 1e-9) & in_image(uv)
         return uv, valid
 

@@ -1,0 +1,183 @@
+"""The LightningModule: every term is real and switchable, modes work, bad input is caught."""
+
+import pytest
+import torch
+
+from depth360.module import Depth360Module, validate_batch
+
+H = W = 64
+
+
+def real_batch(b=2, n_lenses=2, n_src=1, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    batch = {
+        "target": torch.rand(b, n_lenses, 3, H, W, generator=g),
+        "sources": torch.rand(b, n_src, n_lenses, 3, H, W, generator=g),
+        "mask": torch.ones(b, n_lenses, 1, H, W, dtype=torch.bool),
+        "source_offsets": torch.tensor([[2], [-3]])[:b]
+        if n_src == 1
+        else torch.tensor([[-1, 1]]).repeat(b, 1),
+        "flipped": torch.tensor([False, True])[:b],
+        "skipped": torch.zeros(b, dtype=torch.long),
+    }
+    if n_lenses == 2:
+        batch["T_ref"] = torch.eye(4).repeat(b, n_src, 1, 1)
+        batch["footprint_poses"] = torch.stack(
+            [torch.tensor([0.1 * k, 0, 0.0]) for k in range(-5, 6)]
+        ).repeat(b, 1, 1)
+        batch["footprint_valid"] = torch.ones(b, 11, dtype=torch.bool)
+    return batch
+
+
+def sim_batch(b=2, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    return {
+        "image": torch.rand(b, 2, 3, H, W, generator=g),
+        "depth": 1 + 3 * torch.rand(b, 2, 1, H, W, generator=g),
+        "mask": torch.ones(b, 2, 1, H, W, dtype=torch.bool),
+        "floor": torch.zeros(b, 2, 1, H, W, dtype=torch.bool),
+        "flipped": torch.zeros(b, dtype=torch.bool),
+        "skipped": torch.zeros(b, dtype=torch.long),
+    }
+
+
+def make(**kw):
+    torch.manual_seed(0)
+    m = Depth360Module(lens_size=(H, W), **kw)
+    m.log = lambda *a, **k: None
+    m.log_dict = lambda *a, **k: None
+    return m
+
+
+@pytest.fixture(scope="module")
+def full():
+    return make()
+
+
+def test_full_objective_has_every_term_and_gradients(full):
+    full.train()
+    batch = {"real": real_batch(), "sim": sim_batch()}
+    real, _ = full.real_losses(batch["real"])
+    assert set(real) == {"J_bimg", "J_fcl", "J_lbl", "J_sm", "J_pose"}
+    sim = full.sim_losses(batch["sim"])
+    assert set(sim) == {"J_depth"}
+    for v in {**real, **sim}.values():
+        assert torch.isfinite(v) and float(v) >= 0
+    full.zero_grad()
+    full.training_step(batch, 0).backward()
+    missing = [n for n, p in full.named_parameters() if p.grad is None]
+    assert missing == []
+
+
+@pytest.mark.parametrize(
+    ("switch", "term"),
+    [("image", "J_bimg"), ("fcl", "J_fcl"), ("lbl", "J_lbl"), ("pose", "J_pose"), ("smooth", "J_sm")],
+)
+def test_each_term_switches_off(switch, term):
+    m = make(loss={switch: False})
+    m.train()
+    real, _ = m.real_losses(real_batch())
+    assert term not in real and len(real) == 4
+
+
+def test_objective_weights():
+    m = make(loss={"lambda_floor": 0.5, "lambda_depth": 2.0, "lambda_pose": 3.0, "lambda_smooth": 0.25})
+    losses = {k: torch.tensor(1.0) for k in ("J_bimg", "J_depth", "J_fcl", "J_lbl", "J_pose", "J_sm")}
+    assert float(m.objective(losses)) == pytest.approx(1 + 2 + 0.5 + 0.5 + 3 + 0.25)
+
+
+def test_blending_uses_both_source_lenses_and_wo_blending_one():
+    m = make()
+    assert m.source_lenses(0) == [0, 1] and m.source_lenses(1) == [0, 1]
+    m2 = make(loss={"blending": False})
+    assert m2.source_lenses(0) == [0] and m2.source_lenses(1) == [1]
+    batch = real_batch()
+    m.eval(), m2.eval()
+    with torch.no_grad():
+        _, extras = m.real_losses(batch)
+        _, extras2 = m2.real_losses(batch)
+    assert extras["recon"].shape[2] == 2 and extras2["recon"].shape[2] == 1
+
+
+def test_blending_never_loses_to_single_lens():
+    """The per-pixel min over both source lenses is <= the same-lens error at every pixel."""
+    m = make()
+    m.eval()
+    batch = real_batch()
+    with torch.no_grad():
+        blended, _ = m.real_losses(batch)
+        m.loss_cfg.blending = False
+        single, _ = m.real_losses(batch)
+    assert float(blended["J_bimg"]) <= float(single["J_bimg"]) + 1e-6
+
+
+def test_single_camera_mode_with_automask_and_pinhole():
+    m = make(
+        n_lenses=1,
+        camera={"model": "pinhole", "pinhole": (1.16, 3.84, 0.0, 0.0)},
+        loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": False},
+    )
+    m.train()
+    batch = real_batch(n_lenses=1, n_src=2)
+    real, extras = m.real_losses(batch)
+    assert set(real) == {"J_bimg", "J_sm"}
+    assert extras["recon"].shape[1:3] == (1, 2)
+    # Auto-masking: when the sources equal the target, identity wins and the loss is ~0.
+    batch["sources"] = batch["target"].unsqueeze(1).repeat(1, 2, 1, 1, 1, 1)
+    real2, _ = m.real_losses(batch)
+    assert float(real2["J_bimg"]) < 1e-3
+
+
+@pytest.mark.parametrize("model", ["learned", "known", "half_sphere"])
+def test_camera_models(model):
+    known = {
+        "front": {"family": "equidistant", "fx": 0.6366, "fy": 0.6366, "cx": 0.05, "cy": 0.0},
+        "back": {"family": "equidistant", "fx": 0.6366, "fy": 0.6366, "cx": -0.02, "cy": 0.0},
+    }
+    m = make(camera={"model": model, "known": known if model == "known" else None})
+    cams = m.predict_cameras(
+        torch.randn(4, 512, 2, 2) if model == "learned" else None, 2, torch.tensor([False, True])
+    )
+    assert len(cams) == 2 and all(c.batch_size == 2 for c in cams)
+    if model == "known":
+        # The mirrored sample's principal point is mirrored too (horizontal flip augmentation).
+        assert torch.allclose(cams[0].o[1, 0], -cams[0].o[0, 0])
+        assert torch.allclose(cams[0].o[0, 1], cams[0].o[1, 1])
+
+
+def test_footprint_depth_through_learned_camera(full):
+    batch = real_batch()
+    cams = full.predict_cameras(torch.zeros(4, 512, 2, 2), 2)
+    gt, mask = full.footprint_depth(batch["footprint_poses"], batch["footprint_valid"], 0, cams[0])
+    assert mask.any() and bool((gt[mask] > 0).all())
+    # Invalid footprint steps contribute nothing.
+    none, mask_none = full.footprint_depth(
+        batch["footprint_poses"], torch.zeros_like(batch["footprint_valid"]), 0, cams[0]
+    )
+    assert not mask_none.any()
+
+
+def test_pose_ordering_matches_monodepth2(full):
+    full.eval()
+    a, b = torch.rand(2, 2, 3, H, W), torch.rand(2, 2, 3, H, W)
+    with torch.no_grad():
+        T_fwd = full.predict_pose(a, b, torch.tensor([1, 1]))
+        T_bwd = full.predict_pose(b, a, torch.tensor([-1, -1]))
+    # The net sees (a, b) in both calls; the backward transform is the inverse.
+    assert torch.allclose(T_fwd @ T_bwd, torch.eye(4).expand(2, 4, 4), atol=1e-5)
+
+
+def test_nan_in_batch_is_named():
+    batch = {"real": real_batch()}
+    batch["real"]["sources"][0, 0, 0, 0, 0, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"batch\.real\.sources: expected finite"):
+        validate_batch(batch)
+
+
+def test_unknown_config_keys_are_rejected():
+    with pytest.raises(ValueError, match=r"loss: unknown key\(s\) \['lambda_flor'\]"):
+        make(loss={"lambda_flor": 0.1})
+    with pytest.raises(ValueError, match="camera.model"):
+        make(camera={"model": "fisheye"})
+    with pytest.raises(ValueError, match="lens_size"):
+        Depth360Module(lens_size=(60, 64))
