@@ -201,8 +201,9 @@ class Depth360Module(L.LightningModule):
         if pose_input not in ("spherical", "front"):
             raise ValueError(f"pose_input: expected 'spherical' or 'front', got {pose_input!r}")
         self.lens_size = (int(lens_size[0]), int(lens_size[1]))
-        if self.lens_size[0] % 32 or self.lens_size[1] % 32:
-            raise ValueError(f"lens_size: expected multiples of 32 (ResNet strides), got {self.lens_size}")
+        if self.lens_size[0] % 32 or self.lens_size[1] % 32 or min(self.lens_size) < 64:
+            # The decoder's reflection padding needs >= 2 pixels at the encoder's stride 32.
+            raise ValueError(f"lens_size: expected multiples of 32 and >= 64, got {self.lens_size}")
         self.n_lenses = n_lenses
         self.min_depth, self.max_depth = float(min_depth), float(max_depth)
         self.pose_input = pose_input
@@ -219,7 +220,11 @@ class Depth360Module(L.LightningModule):
         # Networks (monodepth2's structure; f_cam on the depth encoder's last features).
         self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights)
         self.depth_decoder = DepthDecoder(self.depth_encoder.num_ch_enc, scales=(0, 1, 2, 3))
-        self.pose_net = PoseNet(num_layers, pose_weights)
+        # Only the networks the objective trains (DDP rejects parameters without gradients): the
+        # Alhashim et al. row, J_depth alone, has no pose network.
+        self.pose_net = (
+            PoseNet(num_layers, pose_weights) if self.loss_cfg.image or self.loss_cfg.pose else None
+        )
         self.camera_head = (
             CameraHead.for_image_size(self.lens_size, self.camera_cfg.n_segments)
             if self.camera_cfg.model == "learned"
@@ -340,6 +345,10 @@ class Depth360Module(L.LightningModule):
         As monodepth2, the pose net always sees the pair in temporal order and the transform is
         inverted for sources before the target.
         """
+        if self.pose_net is None:
+            raise RuntimeError(
+                "predict_pose: this configuration trains no pose network (loss.image and loss.pose off)"
+            )
         before = (offset < 0).view(-1, 1, 1, 1)
         a, b = self._pose_image(target), self._pose_image(source)
         first, second = torch.where(before, b, a), torch.where(before, a, b)

@@ -154,6 +154,10 @@ class Depth360DataModule(L.LightningDataModule):
     def val_names(self) -> list[str]:
         return [name for name, _ in self.val_sets]
 
+    def test_kinds(self) -> list[str]:
+        """``depth`` for depth-metric test sets (``pose`` would be an ATE snippet set)."""
+        return ["depth"] * len(self.test_sets)
+
     def test_cameras(self) -> list[dict | None]:
         """The true camera (``camera.json``) of each test set, where known."""
         return [getattr(d, "camera", None) for _, d in self.test_sets]

@@ -122,7 +122,10 @@ class GSSequenceDataset(Dataset):
         self.index = [(s, int(i)) for s, seq in enumerate(self.sequences) for i in np.flatnonzero(seq.usable)]
         if not self.index:
             raise DataError(f"{self.root}: split '{split}' has no usable frames")
-        self.camera = read_camera_json(self.root / "camera.json")
+        # The true camera, where known: the dataset's, else its first sequence's (one rig per dataset).
+        self.camera = read_camera_json(self.root / "camera.json") or read_camera_json(
+            self.sequences[0].root / "camera.json"
+        )
 
     def _load_sequence(self, name: str, default_mask: np.ndarray | None) -> Sequence:
         seq_root = self.root / name

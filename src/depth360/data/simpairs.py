@@ -84,7 +84,9 @@ class SimPairsDataset(Dataset):
                 self.items.append((rgb, depth, floor if floor.is_file() else None, mask))
         if not self.items:
             raise DataError(f"{self.root}: split '{split}' has no image/depth pairs")
-        self.camera = read_camera_json(self.root / "camera.json")
+        self.camera = read_camera_json(self.root / "camera.json") or read_camera_json(
+            self.items[0][0].parent.parent / "camera.json"
+        )
 
     def __len__(self) -> int:
         return len(self.items)
