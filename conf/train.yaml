@@ -21,3 +21,5 @@ ckpt_path: null
 test: true
 # Which weights the test uses: "best" (validation monitor) or "last".
 test_ckpt: best
+# Metric returned to Hydra sweepers (e.g. Optuna); null returns nothing.
+optimized_metric: null

@@ -22,6 +22,13 @@ def _instantiate_group(cfg: DictConfig | None) -> list:
 
 def run(cfg: DictConfig) -> float | None:
     """Fit and test as configured; returns the optimised metric (for sweepers) when available."""
+    results = run_and_collect(cfg)
+    monitor = cfg.get("optimized_metric")
+    return results.get(monitor) if monitor else None
+
+
+def run_and_collect(cfg: DictConfig) -> dict[str, float]:
+    """Fit and test as configured; returns every final metric (train/val callback metrics, test)."""
     start = time.time()
     L.seed_everything(cfg.seed, workers=True)
     datamodule = hydra.utils.instantiate(cfg.data, _convert_="all")
@@ -49,5 +56,5 @@ def run(cfg: DictConfig) -> float | None:
         print(
             f"\nDepth360 test results ({cfg.task_name}, {time.time() - start:.0f} s):\n{table}\n", flush=True
         )
-    monitor = cfg.get("optimized_metric")
-    return results.get(monitor) if monitor else None
+    results["time/wall_s"] = time.time() - start
+    return results

@@ -1,0 +1,39 @@
+"""Run ``train.py``'s job in-process from a list of Hydra overrides (fast: one interpreter)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, open_dict
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+#: Overrides that make any experiment tiny: the tiny simulator preset at the smallest lens size the
+#: networks take, no worker processes, CSV logging only.
+TINY = [
+    "data.builtin.preset=tiny",
+    "data.lens_size=[64,64]",
+    "data.num_workers=0",
+    "data.batch_size_real=2",
+    "data.batch_size_sim=2",
+    "data.eval_batch_size=4",
+    "logger=csv",
+    "trainer.enable_progress_bar=false",
+]
+
+
+def compose_train(overrides: list[str], out: Path, cache: Path | None = None) -> DictConfig:
+    """The composed training config with run and cache folders pointed at ``out`` / ``cache``."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=[*overrides, f"paths.output_dir={out}"])
+    with open_dict(cfg):
+        cfg.paths.cache_dir = str(cache or out / "cache")
+    return cfg
+
+
+def run_train(overrides: list[str], out: Path, cache: Path | None = None) -> dict[str, float]:
+    """Compose and run; returns the final metrics (fit callback metrics + test results)."""
+    from depth360.train import run_and_collect
+
+    return run_and_collect(compose_train(overrides, out, cache))
