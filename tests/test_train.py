@@ -35,7 +35,7 @@ def test_training_learns(sim_cache, tmp_path):
         *TINY,
         "test_ckpt=last",
         "trainer.val_check_interval=1.0",
-        "trainer.check_val_every_n_epoch=null",
+        "trainer.check_val_every_n_epoch=1",
     ]
     before = run_train([*common, "trainer.max_steps=1", "model.optim.lr=1e-12"], tmp_path / "init", sim_cache)
     after = run_train(

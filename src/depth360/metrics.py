@@ -21,6 +21,16 @@ from depth360.cameras import AxisymmetricCamera, Lens, ray_angle_error
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 
 
+def masked_median(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Per-row median of ``x (N, P)`` over ``mask`` - numpy's (the mean of the two middle values for
+    an even count, as monodepth2's ``np.median``; torch's median takes the lower one)."""
+    n = mask.sum(1)
+    v = torch.where(mask, x, torch.full_like(x, math.inf)).sort(dim=1).values
+    lo = ((n - 1).clamp_min(0) // 2).unsqueeze(1)
+    hi = (n // 2).clamp_max(x.shape[1] - 1).unsqueeze(1)
+    return 0.5 * (v.gather(1, lo) + v.gather(1, hi)).squeeze(1)
+
+
 def per_image_depth_errors(
     pred: torch.Tensor,
     gt: torch.Tensor,
@@ -43,12 +53,8 @@ def per_image_depth_errors(
     pred = pred.to(torch.float64)
     gt = gt.to(torch.float64)
     has = mask.any(dim=1)
-    nan = torch.full_like(pred, math.nan)
     if median_scaling:
-        ratio = (
-            torch.where(mask, gt, nan).nanmedian(dim=1).values
-            / torch.where(mask, pred, nan).nanmedian(dim=1).values
-        )
+        ratio = masked_median(gt, mask) / masked_median(pred, mask)
         pred = pred * torch.where(has, ratio, torch.ones_like(ratio)).unsqueeze(1)
     if clamp is not None:
         pred = pred.clamp(*clamp)
@@ -159,7 +165,7 @@ def snippet_ate(pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> torch.Tensor:
         pred_xyz, gt_xyz: ``(N, F, 3)`` camera positions of each snippet's frames in its first frame.
 
     Returns:
-        ``(N,)`` RMSE over the frames of each snippet.
+        ``(N,)`` ``sqrt(sum_f |e_f|^2) / F`` of each snippet (the published protocol's normalisation).
     """
     if pred_xyz.shape != gt_xyz.shape or pred_xyz.dim() != 3 or pred_xyz.shape[-1] != 3:
         raise ValueError(
@@ -171,7 +177,8 @@ def snippet_ate(pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> torch.Tensor:
     pred = pred + (gt[:, :1] - pred[:, :1])
     scale = (gt * pred).sum(dim=(1, 2)) / (pred * pred).sum(dim=(1, 2)).clamp_min(1e-12)
     err = pred * scale.view(-1, 1, 1) - gt
-    return torch.sqrt(err.square().sum(dim=2).sum(dim=1) / gt.shape[1])
+    # SfMLearner's compute_ate: sqrt(sum |e|^2) / F (not the RMSE's sqrt(sum / F)); kept for comparability.
+    return torch.sqrt(err.square().sum(dim=(1, 2))) / gt.shape[1]
 
 
 class ATEMetric(Metric):

@@ -83,6 +83,9 @@ class CameraConfig:
     known: dict | None = None
     #: ``pinhole``: normalised (fx, fy, cx, cy) (see depth360.cameras.lenses).
     pinhole: tuple[float, float, float, float] | None = None
+    #: ``pinhole``: take each sample's intrinsics from the batch (``intrinsics (B, L, 4)``, e.g. KITTI's
+    #: calib files or Cityscapes' camera JSON) instead of ``pinhole``.
+    pinhole_from_batch: bool = False
     #: Average the prediction of an image and of its horizontal flip at evaluation (ExAug release).
     flip_average_at_eval: bool = True
 
@@ -93,7 +96,11 @@ class CameraConfig:
             )
         if self.model == "known" and not self.known:
             raise ValueError("camera.known: the 'known' camera needs one lens dict per lens (front, back)")
-        if self.model == "pinhole" and (self.pinhole is None or len(self.pinhole) != 4):
+        if (
+            self.model == "pinhole"
+            and not self.pinhole_from_batch
+            and (self.pinhole is None or len(self.pinhole) != 4)
+        ):
             raise ValueError("camera.pinhole: expected normalised (fx, fy, cx, cy)")
         self.r_range = tuple(self.r_range)  # type: ignore[assignment]
 
@@ -257,7 +264,7 @@ class Depth360Module(L.LightningModule):
                 self.register_buffer(
                     f"known_{key}", torch.cat([getattr(c, key) for c in cams]), persistent=False
                 )
-        elif cfg.model == "pinhole":
+        elif cfg.model == "pinhole" and not cfg.pinhole_from_batch:
             fx, fy, cx, cy = cfg.pinhole
             self.register_buffer(
                 "pinhole_K", PinholeCamera.from_normalised(fx, fy, cx, cy).K[0], persistent=False
@@ -269,6 +276,7 @@ class Depth360Module(L.LightningModule):
         batch: int,
         flipped: torch.Tensor | None = None,
         features_flip=None,
+        intrinsics: torch.Tensor | None = None,
     ) -> list[CameraModel]:
         """One camera batch per lens.
 
@@ -278,6 +286,8 @@ class Depth360Module(L.LightningModule):
             batch: B.
             flipped: ``(B,)`` bool, the sample was mirrored (fixed cameras mirror their principal point).
             features_flip: features of the mirrored images for flip-averaging (learned, evaluation).
+            intrinsics: ``(B, L, 4)`` normalised (fx, fy, cx, cy) of the unmirrored images
+                (``camera.pinhole_from_batch``).
         """
         cfg, n = self.camera_cfg, self.n_lenses
         if cfg.model == "learned":
@@ -312,10 +322,23 @@ class Depth360Module(L.LightningModule):
             return cams
         if cfg.model == "half_sphere":
             return [HalfSphereCamera(batch, device=self.device, dtype=self.dtype_) for _ in range(n)]
-        K = self.pinhole_K.expand(batch, 3, 3).clone()
+        if cfg.pinhole_from_batch:
+            if intrinsics is None:
+                raise ValueError(
+                    "batch.intrinsics: camera.pinhole_from_batch needs (B, L, 4) intrinsics in the batch"
+                )
+            Ks = []
+            for lens in range(n):
+                fx, fy, cx, cy = intrinsics[:, lens].to(self.dtype_).unbind(-1)
+                K = torch.zeros(batch, 3, 3, device=self.device, dtype=self.dtype_)
+                K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2], K[:, 2, 2] = fx, fy, cx, cy, 1.0
+                Ks.append(K)
+        else:
+            Ks = [self.pinhole_K.expand(batch, 3, 3).clone() for _ in range(n)]
         if sign is not None:
-            K[:, 0, 2] = K[:, 0, 2] * sign[:, 0]
-        return [PinholeCamera(K) for _ in range(n)]
+            for K in Ks:
+                K[:, 0, 2] = K[:, 0, 2] * sign[:, 0]
+        return [PinholeCamera(K) for K in Ks]
 
     @property
     def dtype_(self) -> torch.dtype:
@@ -450,7 +473,9 @@ class Depth360Module(L.LightningModule):
         b, n = target.shape[:2]
         target_in, sources_in = self._augment(target, sources)
         features, disps = self.predict_depth(target_in.flatten(0, 1))
-        cameras = self.predict_cameras(features[-1], b, batch.get("flipped"))
+        cameras = self.predict_cameras(
+            features[-1], b, batch.get("flipped"), intrinsics=batch.get("intrinsics")
+        )
         n_src = sources.shape[1]
         T_AB = torch.stack(
             [
@@ -612,7 +637,9 @@ class Depth360Module(L.LightningModule):
         log_training_panels(self, batch, extras)
 
     # ------------------------------------------------------------------ evaluation
-    def predict_eval(self, images: torch.Tensor) -> tuple[torch.Tensor, list[CameraModel]]:
+    def predict_eval(
+        self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, list[CameraModel]]:
         """Depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
         b, n = images.shape[:2]
         flat = images.flatten(0, 1)
@@ -621,7 +648,7 @@ class Depth360Module(L.LightningModule):
         features_flip = None
         if self.camera_cfg.model == "learned" and self.camera_cfg.flip_average_at_eval:
             features_flip = self.depth_encoder(torch.flip(flat, dims=[-1]))[-1]
-        cameras = self.predict_cameras(features[-1], b, None, features_flip)
+        cameras = self.predict_cameras(features[-1], b, None, features_flip, intrinsics)
         return depth, cameras
 
     def _make_metrics(self, names: list[str], kinds: list[str] | None = None) -> nn.ModuleDict:
@@ -646,8 +673,10 @@ class Depth360Module(L.LightningModule):
         return metrics.to(self.device)
 
     def on_validation_start(self) -> None:
-        names = self.trainer.datamodule.val_names() if self.trainer.datamodule is not None else ["sim"]
-        self.val_metrics = self._make_metrics(names)
+        dm = self.trainer.datamodule
+        names = dm.val_names() if dm is not None else ["sim"]
+        kinds = dm.val_kinds() if dm is not None and hasattr(dm, "val_kinds") else None
+        self.val_metrics = self._make_metrics(names, kinds)
         self._val_names = names
 
     def on_test_start(self) -> None:
@@ -683,7 +712,7 @@ class Depth360Module(L.LightningModule):
             group["ate"].update(self.snippet_positions(batch["snippet"]), local[..., :3, 3])
             return
         images = batch["image"] if "image" in batch else batch["target"]
-        depth, cameras = self.predict_eval(images)
+        depth, cameras = self.predict_eval(images, batch.get("intrinsics"))
         gt, mask = batch["depth"], batch["mask"] & (batch["depth"] > 0)
         if "eval_mask" in batch:  # e.g. KITTI's Garg crop
             mask = mask & batch["eval_mask"]

@@ -69,7 +69,8 @@ class CalibFile:
             raise DataError(f"{self.path}, line {entry.line}: key '{key}' has non-numeric values")
         if entry.values.size != count:
             raise DataError(
-                f"{self.path}, line {entry.line}: key '{key}' has {entry.values.size} numbers, expected {count}"
+                f"{self.path}, line {entry.line}: key '{key}' has {entry.values.size} numbers, "
+                f"expected {count}"
             )
         return entry.values
 
@@ -208,7 +209,9 @@ def read_odometry_poses(path: str | Path) -> np.ndarray:
         except ValueError as exc:
             raise DataError(f"{path}, line {line_no}: unparsable pose ({exc})") from exc
         if len(values) != 12 or not np.isfinite(values).all():
-            raise DataError(f"{path}, line {line_no}: expected 12 finite numbers (3x4 pose), got {len(values)}")
+            raise DataError(
+                f"{path}, line {line_no}: expected 12 finite numbers (3x4 pose), got {len(values)}"
+            )
         pose = np.eye(4)
         pose[:3] = np.reshape(values, (3, 4))
         poses.append(pose)

@@ -79,8 +79,8 @@ def cityscapes_samples(
             if intrinsics:
                 if snippet not in cameras:
                     raise DataError(
-                        f"{root / 'camera' / split / city_dir.name}: no camera file {snippet}_<frame>_camera.json "
-                        f"for the frames {snippet}_*_leftImg8bit.png"
+                        f"{root / 'camera' / split / city_dir.name}: no camera file "
+                        f"{snippet}_<frame>_camera.json for the frames {snippet}_*_leftImg8bit.png"
                     )
                 fx, fy, u0, v0 = read_cityscapes_camera(cameras[snippet])
                 K = pixels_to_normalised_K([[fx, 0, u0], [0, fy, v0], [0, 0, 1]], H, W)
@@ -104,7 +104,9 @@ def cityscapes_samples(
 def _snippet_cameras(camera_dir: Path) -> dict[str, Path]:
     """``<city>_<seq>`` -> one camera file of that snippet."""
     if not camera_dir.is_dir():
-        raise DataError(f"{camera_dir}: missing camera folder (Cityscapes' camera/<split>/<city>/*_camera.json)")
+        raise DataError(
+            f"{camera_dir}: missing camera folder (Cityscapes' camera/<split>/<city>/*_camera.json)"
+        )
     out: dict[str, Path] = {}
     for path in sorted(camera_dir.iterdir()):
         m = CAMERA_RE.match(path.name)

@@ -115,7 +115,9 @@ def folder_samples(
         names = [ln.strip() for ln in split_path.read_text().splitlines() if ln.strip()]
         for line_no, name in enumerate(names, start=1):
             if name not in sequences:
-                raise DataError(f"{split_path}, line {line_no}: no sequence folder or video named {name!r} in {root}")
+                raise DataError(
+                    f"{split_path}, line {line_no}: no sequence folder or video named {name!r} in {root}"
+                )
     else:
         names = list(sequences)
     if not names:
@@ -127,7 +129,10 @@ def folder_samples(
             if cache_dir is None:
                 raise ValueError(f"cache_dir: needed to decode the video {src}")
             src = extract_video(src, Path(cache_dir), cover_size)
-        frames = sorted((p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=lambda p: natural_key(p.name))
+        frames = sorted(
+            (p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+            key=lambda p: natural_key(p.name),
+        )
         if len(frames) < 2 * frame_step + 1:
             raise DataError(f"{src}: {len(frames)} frames, a sample needs {2 * frame_step + 1}")
         first = cv2.imread(str(frames[0]), cv2.IMREAD_COLOR)

@@ -23,6 +23,7 @@ import csv
 import json
 import logging
 import math
+import re
 import shutil
 import sys
 from collections.abc import Iterator
@@ -33,6 +34,7 @@ import cv2
 import numpy as np
 import yaml
 
+from depth360.data.folder import natural_key
 from depth360.data.io import DataError, read_dataset_header, read_mask
 from depth360.data.transforms import resize_mask
 
@@ -139,7 +141,9 @@ def circle_mask(cfg: ThetaImportConfig) -> np.ndarray:
 
 def spherical_image(frame: np.ndarray, cfg: ThetaImportConfig) -> np.ndarray:
     """Raw BGR frame -> ``(size, 2 size, 3)`` front | back image."""
-    return np.concatenate([crop_lens(frame, lens, cfg.radius, cfg.lens_size) for lens in (cfg.front, cfg.back)], 1)
+    return np.concatenate(
+        [crop_lens(frame, lens, cfg.radius, cfg.lens_size) for lens in (cfg.front, cfg.back)], 1
+    )
 
 
 # ----------------------------------------------------------------------------------- inputs
@@ -162,7 +166,9 @@ def read_velocity_log(path: str | Path, columns: dict) -> VelocityLog:
         header = list(reader.fieldnames or [])
         missing = [c for c in names.values() if c not in header]
         if missing:
-            raise DataError(f"{path}: missing column(s) {missing}; header is {header} (velocity_columns maps them)")
+            raise DataError(
+                f"{path}: missing column(s) {missing}; header is {header} (velocity_columns maps them)"
+            )
         for line_no, row in enumerate(reader, start=2):
             try:
                 values = [float(row[names[k]]) for k in ("time", "v", "omega")]
@@ -171,7 +177,9 @@ def read_velocity_log(path: str | Path, columns: dict) -> VelocityLog:
             if not all(math.isfinite(x) for x in values):
                 raise DataError(f"{path}, line {line_no}: non-finite value {values}")
             if rows and values[0] <= rows[-1][0]:
-                raise DataError(f"{path}, line {line_no}: time {values[0]} does not increase (previous {rows[-1][0]})")
+                raise DataError(
+                    f"{path}, line {line_no}: time {values[0]} does not increase (previous {rows[-1][0]})"
+                )
             rows.append(values)
     if len(rows) < 2:
         raise DataError(f"{path}: needs at least 2 rows, got {len(rows)}")
@@ -179,17 +187,14 @@ def read_velocity_log(path: str | Path, columns: dict) -> VelocityLog:
     return VelocityLog(arr[:, 0], arr[:, 1], arr[:, 2])
 
 
-def _natural_key(name: str) -> list:
-    import re
-
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
-
-
 def iter_frames(cfg: ThetaImportConfig) -> tuple[int | None, Iterator[tuple[int, float, np.ndarray, str]]]:
     """``(count or None, iterator of (index, time on the frame clock, BGR frame, description))``."""
     src = Path(cfg.input)
     if src.is_dir():
-        files = sorted((p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=lambda p: _natural_key(p.name))
+        files = sorted(
+            (p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+            key=lambda p: natural_key(p.name),
+        )
         if not files:
             raise DataError(f"{src}: no {'/'.join(IMAGE_SUFFIXES)} frames")
         times = _folder_times(cfg, len(files))
@@ -250,11 +255,11 @@ def _video_frames(cfg: ThetaImportConfig, path: Path) -> tuple[int | None, Itera
                 msec = float(cap.get(cv2.CAP_PROP_POS_MSEC))
                 if source == "auto" and i == 1:
                     source = "msec" if msec > 0 else "fps"  # some backends never fill POS_MSEC
-                if source == "fps" or (source == "auto" and i == 0 and msec == 0):
+                if source == "fps":
                     if fps <= 0:
                         raise DataError(f"{path}: the video reports no frame rate; use time_source=msec")
                     t = i / fps
-                else:
+                else:  # msec, or auto at the first frame (0 s either way without time stamps)
                     t = msec / 1000.0
                 yield i, t, frame, f"{path} frame {i}"
                 i += 1
@@ -273,7 +278,7 @@ class ImportReport:
     frames_read: int = 0
     dropped_before: int = 0  # frames before the first velocity sample
     dropped_after: int = 0  # frames after the last velocity sample
-    dropped_in_gaps: int = 0  # frames inside gaps longer than max_gap
+    dropped_in_gaps: int = 0  # frames inside log gaps longer than max_gap
     dropped_short_runs: int = 0  # frames of runs shorter than min_frames
 
     def summary(self) -> str:
@@ -293,10 +298,14 @@ def _prepare_out(cfg: ThetaImportConfig, mask: np.ndarray) -> tuple[Path, bool]:
         header = read_dataset_header(out, "depth360-gs")
         stored = (int(header.get("image_height", 0)), int(header.get("image_width", 0)))
         if stored != size:
-            raise DataError(f"{out / 'dataset.yaml'}: image size {stored[::-1]} (W x H), the import writes {size[::-1]}")
+            raise DataError(
+                f"{out / 'dataset.yaml'}: image size {stored[::-1]} (W x H), the import writes {size[::-1]}"
+            )
     else:
         if out.exists() and any(out.iterdir()):
-            raise DataError(f"{out}: not empty and no dataset.yaml; expected an empty folder or a depth360-gs dataset")
+            raise DataError(
+                f"{out}: not empty and no dataset.yaml; expected an empty folder or a depth360-gs dataset"
+            )
         out.mkdir(parents=True, exist_ok=True)
         header = {
             "format": "depth360-gs",
@@ -311,6 +320,25 @@ def _prepare_out(cfg: ThetaImportConfig, mask: np.ndarray) -> tuple[Path, bool]:
         cv2.imwrite(str(root_mask), mask.astype(np.uint8) * 255)
         return out, True
     return out, bool((read_mask(root_mask, size) == mask).all())
+
+
+def log_position(t: float, log_times: np.ndarray, max_gap: float) -> str:
+    """Where frame time ``t`` falls: ``before`` / ``after`` the log, ``in_gaps`` (between two samples
+    further apart than ``max_gap``) or ``inside``."""
+    if t < log_times[0]:
+        return "before"
+    if t > log_times[-1]:
+        return "after"
+    j = int(np.searchsorted(log_times, t))
+    if log_times[j] != t and log_times[j] - log_times[j - 1] > max_gap:
+        return "in_gaps"
+    return "inside"
+
+
+def _previous_sequences(out: Path, name: str) -> list[Path]:
+    """Sequences an earlier import of ``name`` wrote (``<name>`` or ``<name>_<k>``)."""
+    pattern = re.compile(rf"{re.escape(name)}(_\d{{3}})?")
+    return sorted(p for p in out.iterdir() if p.is_dir() and pattern.fullmatch(p.name))
 
 
 def _runs(keep: np.ndarray) -> list[tuple[int, int]]:
@@ -334,6 +362,9 @@ def import_theta(cfg: ThetaImportConfig) -> ImportReport:
         mask &= read_mask(Path(cfg.robot_mask), mask.shape)
     name = cfg.name or Path(cfg.input).stem
     out, mask_matches = _prepare_out(cfg, mask)
+    previous = _previous_sequences(out, name)
+    if previous and not cfg.overwrite:  # checked before the (long) pass over the frames
+        raise DataError(f"{previous[0]}: sequence exists already (overwrite=true replaces it)")
     staging = out / f".{name}.importing"
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir()
@@ -341,33 +372,37 @@ def import_theta(cfg: ThetaImportConfig) -> ImportReport:
     W, H = (int(s) for s in cfg.frame_size)
     count, frames = iter_frames(cfg)
     times, keep = [], []
-    t_log = velocities.time
     try:
         for i, t, frame, what in tqdm(frames, total=count, desc=f"import {name}", disable=not cfg.progress):
             if frame.shape[:2] != (H, W):
-                raise DataError(f"{what}: frame size {frame.shape[1]}x{frame.shape[0]}, expected {W}x{H} (frame_size)")
+                raise DataError(
+                    f"{what}: frame size {frame.shape[1]}x{frame.shape[0]}, expected {W}x{H} (frame_size)"
+                )
             t = t + cfg.time_offset
             if times and t <= times[-1]:
-                raise DataError(f"{what}: frame time {t:.6f} s does not increase (previous {times[-1]:.6f} s)")
+                raise DataError(
+                    f"{what}: frame time {t:.6f} s does not increase (previous {times[-1]:.6f} s)"
+                )
             times.append(t)
-            j = int(np.searchsorted(t_log, t))
-            if t < t_log[0]:
-                report.dropped_before += 1
-                keep.append(False)
-                continue
-            if t > t_log[-1]:
-                report.dropped_after += 1
-                keep.append(False)
-                continue
-            lo, hi = t_log[max(j - 1, 0)], t_log[min(j, len(t_log) - 1)]
-            if t_log[j] != t and hi - lo > cfg.max_gap:
-                report.dropped_in_gaps += 1
-                keep.append(False)
-                continue
-            keep.append(True)
-            cv2.imwrite(str(staging / f"{i:08d}{cfg.image_ext}"), spherical_image(frame, cfg))
+            where = log_position(t, velocities.time, cfg.max_gap)
+            keep.append(where == "inside")
+            if where == "inside":
+                cv2.imwrite(str(staging / f"{i:08d}{cfg.image_ext}"), spherical_image(frame, cfg))
+            else:
+                setattr(report, f"dropped_{where}", getattr(report, f"dropped_{where}") + 1)
         report.frames_read = len(times)
-        _write_sequences(cfg, out, staging, name, np.array(times), np.array(keep, bool), velocities, mask, mask_matches, report)
+        _write_sequences(
+            cfg,
+            out,
+            staging,
+            name,
+            np.array(times),
+            np.array(keep, bool),
+            velocities,
+            mask,
+            mask_matches,
+            report,
+        )
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     log.info("import_theta: %s", report.summary())
@@ -390,16 +425,15 @@ def _write_sequences(
     report.dropped_short_runs = int(keep.sum()) - sum(b - a for a, b in runs)
     if not runs:
         raise DataError(
-            f"{cfg.input}: no frame run inside the velocity log {cfg.velocities} "
-            f"({report.frames_read} frames read; check time_offset)"
+            f"{cfg.input}: no run of {cfg.min_frames}+ frames inside the velocity log {cfg.velocities}: "
+            f"{report.summary()} (check time_offset and max_gap={cfg.max_gap} s)"
         )
     names = [name] if len(runs) == 1 else [f"{name}_{k:03d}" for k in range(len(runs))]
+    replaced = [p.name for p in _previous_sequences(out, name)]
+    for path in replaced:  # overwrite=true (checked before): the earlier import goes entirely
+        shutil.rmtree(out / path)
     for seq_name, (a, b) in zip(names, runs):
         seq = out / seq_name
-        if seq.exists():
-            if not cfg.overwrite:
-                raise DataError(f"{seq}: sequence exists already (overwrite=true replaces it)")
-            shutil.rmtree(seq)
         (seq / "images").mkdir(parents=True)
         for k, i in enumerate(range(a, b)):
             (staging / f"{i:08d}{cfg.image_ext}").replace(seq / "images" / f"{k:06d}{cfg.image_ext}")
@@ -414,13 +448,24 @@ def _write_sequences(
         if not mask_matches:  # another camera setup than the root mask: this sequence carries its own
             cv2.imwrite(str(seq / "mask.png"), mask.astype(np.uint8) * 255)
         (seq / "import.json").write_text(
-            json.dumps({"input": str(cfg.input), "velocities": str(cfg.velocities), "raw_frames": [a, b]}, indent=1)
+            json.dumps(
+                {"input": str(cfg.input), "velocities": str(cfg.velocities), "raw_frames": [a, b]}, indent=1
+            )
         )
         report.sequences[seq_name] = b - a
-    split = out / "splits" / f"{cfg.split}.txt"
-    split.parent.mkdir(exist_ok=True)
-    listed = [ln.strip() for ln in split.read_text().splitlines() if ln.strip()] if split.is_file() else []
-    split.write_text("".join(f"{n}\n" for n in listed + [n for n in names if n not in listed]))
+    _update_splits(out / "splits", cfg.split, names, replaced)
+
+
+def _update_splits(folder: Path, split: str, names: list[str], replaced: list[str]) -> None:
+    """Append ``names`` to ``<folder>/<split>.txt``; drop ``replaced`` sequences from every split."""
+    folder.mkdir(exist_ok=True)
+    target = folder / f"{split}.txt"
+    for path in sorted({*folder.glob("*.txt"), target}):
+        listed = [ln.strip() for ln in path.read_text().splitlines() if ln.strip()] if path.is_file() else []
+        listed = [n for n in listed if n not in replaced]
+        if path == target:
+            listed += [n for n in names if n not in listed]
+        path.write_text("".join(f"{n}\n" for n in listed))
 
 
 # ----------------------------------------------------------------------------------- CLI

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import zipfile
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,7 +72,9 @@ def read_split_file(path: str | Path) -> list[SplitEntry]:
     """Read a monodepth2-style split file (``<folder> <frame index> <l|r>`` per line)."""
     path = Path(path)
     if not path.is_file():
-        raise DataError(f"{path}: missing split file (lines '<folder> <frame index> <l|r>', docs/datasets.md)")
+        raise DataError(
+            f"{path}: missing split file (lines '<folder> <frame index> <l|r>', docs/datasets.md)"
+        )
     entries = []
     for line_no, line in enumerate(path.read_text().splitlines(), start=1):
         if not line.strip() or line.lstrip().startswith("#"):
@@ -83,7 +86,9 @@ def read_split_file(path: str | Path) -> list[SplitEntry]:
         if not frame.isdigit():
             raise DataError(f"{path}, line {line_no}: frame index {frame!r} is not a non-negative integer")
         if side not in SIDES:
-            raise DataError(f"{path}, line {line_no}: side {side!r}, expected 'l' (image_02) or 'r' (image_03)")
+            raise DataError(
+                f"{path}, line {line_no}: side {side!r}, expected 'l' (image_02) or 'r' (image_03)"
+            )
         entries.append(SplitEntry(folder, int(frame), side, path, line_no))
     if not entries:
         raise DataError(f"{path}: the split file lists no frames")
@@ -140,7 +145,9 @@ class KittiRaw:
         return self._listing[folder]
 
     # ------------------------------------------------------------------ checks
-    def check(self, entries: Sequence[SplitEntry], offsets: Sequence[int] = (0,), velodyne: bool = False) -> None:
+    def check(
+        self, entries: Sequence[SplitEntry], offsets: Sequence[int] = (0,), velodyne: bool = False
+    ) -> None:
         """Every listed frame (and its neighbours at ``offsets``, and scan) exists; else a DataError
         naming the split file and line, and the missing file or folder."""
         if self.image_ext == "auto":
@@ -154,7 +161,7 @@ class KittiRaw:
             if not drive.is_dir():
                 raise DataError(f"{e.where}: drive folder {drive} is missing")
             names = self._names(self.image_dir(e))
-            for k in offsets:
+            for k in sorted(offsets, key=abs):  # the listed frame first
                 name = f"{e.frame + k:010d}{self.image_ext}"
                 if name not in names:
                     what = "frame" if k == 0 else f"frame {k:+d} (a source of this target)"
@@ -269,11 +276,15 @@ class GTDepthFile:
                 self._data = self._monodepth2(entries)
                 return
             if "files" not in names:
-                raise DataError(f"{self.path}: expected arrays 'files' and 'depth_<index>' (or monodepth2's 'data')")
+                raise DataError(
+                    f"{self.path}: expected arrays 'files' and 'depth_<index>' (or monodepth2's 'data')"
+                )
             files = [str(f) for f in npz["files"]]
         expected = [f"{e.folder} {e.frame} {e.side}" for e in entries]
         if files != expected:
-            first = next((i for i, (a, b) in enumerate(zip(files, expected)) if a != b), min(len(files), len(expected)))
+            first = next(
+                (i for i, (a, b) in enumerate(zip(files, expected)) if a != b), min(len(files), len(expected))
+            )
             raise DataError(
                 f"{self.path}: exported for another split: {len(files)} frames vs {len(expected)} in "
                 f"{entries[0].file}; first difference at item {first} "
@@ -284,8 +295,15 @@ class GTDepthFile:
     def _monodepth2(self, entries: Sequence[SplitEntry]) -> list[np.ndarray]:
         data = np.load(self.path, allow_pickle=True, encoding="latin1")["data"]
         if len(data) != len(entries):
-            raise DataError(f"{self.path}: {len(data)} GT maps for {len(entries)} frames of {entries[0].file}")
+            raise DataError(
+                f"{self.path}: {len(data)} GT maps for {len(entries)} frames of {entries[0].file}"
+            )
         return [np.asarray(d, dtype=np.float32) for d in data]
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_npz"] = None  # an open zip file does not pickle (spawned DataLoader workers)
+        return state
 
     def __getitem__(self, i: int) -> np.ndarray:
         if self._data is not None:
@@ -356,7 +374,9 @@ class KittiDepthEvalDataset(Dataset):
 
 
 # ----------------------------------------------------------------------------------- export
-def export_gt(root: str | Path, split: str | Path, out: str | Path | None = None, progress: bool = True) -> Path:
+def export_gt(
+    root: str | Path, split: str | Path, out: str | Path | None = None, progress: bool = True
+) -> Path:
     """Project the velodyne scans of a test split into ``gt_depths.npz`` (once, before testing).
 
     Args:
@@ -375,13 +395,15 @@ def export_gt(root: str | Path, split: str | Path, out: str | Path | None = None
     out.parent.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
-    depths = {
-        f"depth_{i:05d}": raw.depth_map(e)
-        for i, e in enumerate(tqdm(entries, desc="velodyne -> GT depth", disable=not progress))
-    }
     files = np.array([f"{e.folder} {e.frame} {e.side}" for e in entries])
-    tmp = out.with_name(out.name + ".tmp.npz")
-    np.savez_compressed(tmp, files=files, **depths)
+    tmp = out.with_name(out.name + ".tmp")
+    # The .npz layout written one map at a time (np.savez_compressed would hold them all in memory).
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for i, e in enumerate(tqdm(entries, desc="velodyne -> GT depth", disable=not progress)):
+            with zf.open(f"depth_{i:05d}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, raw.depth_map(e), allow_pickle=False)
+        with zf.open("files.npy", "w") as fh:
+            np.lib.format.write_array(fh, files, allow_pickle=False)
     tmp.replace(out)  # never leave a half-written file under the final name
     return out
 
@@ -419,7 +441,11 @@ class KittiDataModule(SingleCameraDataModule):
         if intrinsics not in INTRINSICS_MODES:
             raise ValueError(f"intrinsics: expected one of {INTRINSICS_MODES}, got {intrinsics!r}")
         self.root, self.split, self.test_split = root, Path(split), Path(test_split)
-        self.gt_depths = Path(gt_depths) if gt_depths else split_file(self.test_split, "test_files.txt").parent / "gt_depths.npz"
+        self.gt_depths = (
+            Path(gt_depths)
+            if gt_depths
+            else split_file(self.test_split, "test_files.txt").parent / "gt_depths.npz"
+        )
         self.intrinsics, self.image_ext, self.val = intrinsics, image_ext, val
 
     def _raw(self) -> KittiRaw:
@@ -440,13 +466,17 @@ class KittiDataModule(SingleCameraDataModule):
         if not self.val:
             return []
         entries = read_split_file(split_file(self.split, "val_files.txt"))
-        ds = KittiDepthEvalDataset(self._raw(), entries, self.lens_size, gt="velodyne", intrinsics=self.intrinsics)
+        ds = KittiDepthEvalDataset(
+            self._raw(), entries, self.lens_size, gt="velodyne", intrinsics=self.intrinsics
+        )
         return [EvalSet(self.NAME, ds, "depth")]
 
     def build_test(self) -> list[EvalSet]:
         raw = self._raw()
         entries = read_split_file(split_file(self.test_split, "test_files.txt"))
-        ds = KittiDepthEvalDataset(raw, entries, self.lens_size, gt=self.gt_depths, intrinsics=self.intrinsics)
+        ds = KittiDepthEvalDataset(
+            raw, entries, self.lens_size, gt=self.gt_depths, intrinsics=self.intrinsics
+        )
         camera = pinhole_camera_json(median_intrinsics(raw, entries), self.lens_size)
         return [EvalSet(self.NAME, ds, "depth", camera)]
 

@@ -120,12 +120,24 @@ class MixedDataModule(KittiDataModule):
         ]
         others: list[tuple[str, list[SequenceSample]]] = []
         if self.cityscapes_root:
-            others.append(("cityscapes", cityscapes_samples(self.cityscapes_root, intrinsics=False, **self.cityscapes_opts)))
+            others.append(
+                (
+                    "cityscapes",
+                    cityscapes_samples(self.cityscapes_root, intrinsics=False, **self.cityscapes_opts),
+                )
+            )
         for root in self.folder_roots:
             others.append((f"folder {root}", self._folder(root)))
         if self.gs_root:
             others.append(("gs front", gs_front_samples(self.gs_root, **self.gs_opts)))
         for name, samples in others:
-            parts.append((name, SingleCameraSequenceDataset(samples, self.lens_size, fit=self.other_fit, name=name, **common)))
+            parts.append(
+                (
+                    name,
+                    SingleCameraSequenceDataset(
+                        samples, self.lens_size, fit=self.other_fit, name=name, **common
+                    ),
+                )
+            )
         log.info("mixed training set: %s", ", ".join(f"{n} {len(d)}" for n, d in parts))
         return ConcatDataset([d for _, d in parts])

@@ -124,7 +124,7 @@ class KittiOdometry:
             except DataError as exc:
                 raise DataError(f"{e.where}: {exc}") from None
             names = self.names(self.image_dir(seq, cam))
-            for k in offsets:
+            for k in sorted(offsets, key=abs):  # the listed frame first
                 name = f"{e.frame + k:06d}{self.image_ext}"
                 if name not in names:
                     what = "frame" if k == 0 else f"frame {k:+d}"

@@ -85,7 +85,9 @@ class ImageFit:
             else:
                 ch, cw = max(1, round(bw * h / w)), bw
             top, left, bh, bw = top + (bh - ch) // 2, left + (bw - cw) // 2, ch, cw
-        return cls((int(H), int(W)), (int(top), int(left), int(bh), int(bw)), (int(out_size[0]), int(out_size[1])))
+        return cls(
+            (int(H), int(W)), (int(top), int(left), int(bh), int(bw)), (int(out_size[0]), int(out_size[1]))
+        )
 
     def _cut(self, array: np.ndarray) -> np.ndarray:
         if array.shape[:2] != self.stored_size:
@@ -121,7 +123,7 @@ def pinhole_camera_json(K: Intrinsics, out_size: tuple[int, int]) -> dict:
 
 
 # ----------------------------------------------------------------------------------- samples
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds an array: identity, not value, comparison
 class SequenceSample:
     """A target frame and its source frames, as stored on disk.
 
@@ -247,7 +249,9 @@ class SingleCameraSequenceDataset(Dataset):
                 attempts += 1
                 log.warning("skipping bad sample: %s", exc)
                 if attempts > 100:
-                    raise DataError(f"{self.name}: more than 100 consecutive bad samples; last: {exc}") from exc
+                    raise DataError(
+                        f"{self.name}: more than 100 consecutive bad samples; last: {exc}"
+                    ) from exc
                 i = (i + 1) % len(self.samples)
 
 
@@ -349,7 +353,9 @@ class SingleCameraDataModule(L.LightningDataModule):
         if len(lens_size) != 2 or min(lens_size) < 1:
             raise ValueError(f"lens_size: expected (h, w), got {list(lens_size)}")
         if batch_size < 1 or eval_batch_size < 1:
-            raise ValueError(f"batch_size, eval_batch_size: expected >= 1, got {batch_size}, {eval_batch_size}")
+            raise ValueError(
+                f"batch_size, eval_batch_size: expected >= 1, got {batch_size}, {eval_batch_size}"
+            )
         if on_error not in ("raise", "skip"):
             raise ValueError(f"on_error: expected 'raise' or 'skip', got {on_error!r}")
         self.lens_size = (int(lens_size[0]), int(lens_size[1]))
