@@ -23,6 +23,8 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_camera.py
+	$(PY) benchmarks/bench_sim.py
+	$(PY) benchmarks/bench_predict.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

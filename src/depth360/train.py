@@ -14,6 +14,16 @@ from depth360.metrics import format_table
 log = logging.getLogger(__name__)
 
 
+class ConfigInCheckpoint(L.Callback):
+    """The run's resolved config in every checkpoint (``depth360_config``), for eval/predict/export."""
+
+    def __init__(self, config: dict) -> None:
+        self.config = config
+
+    def on_save_checkpoint(self, trainer, pl_module, checkpoint) -> None:
+        checkpoint["depth360_config"] = self.config
+
+
 def _instantiate_group(cfg: DictConfig | None) -> list:
     if not cfg:
         return []
@@ -34,11 +44,11 @@ def run_and_collect(cfg: DictConfig) -> dict[str, float]:
     datamodule = hydra.utils.instantiate(cfg.data, _convert_="all")
     model = hydra.utils.instantiate(cfg.model, _convert_="all")
     loggers = _instantiate_group(cfg.get("logger"))
-    callbacks = _instantiate_group(cfg.get("callbacks"))
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    callbacks = [*_instantiate_group(cfg.get("callbacks")), ConfigInCheckpoint(resolved)]
     trainer = hydra.utils.instantiate(
         cfg.trainer, logger=loggers or False, callbacks=callbacks, _convert_="all"
     )
-    resolved = OmegaConf.to_container(cfg, resolve=True)
     for lg in loggers:
         lg.log_hyperparams(resolved)  # the whole config, on every dashboard
     trainer.fit(model, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))

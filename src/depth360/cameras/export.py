@@ -99,7 +99,9 @@ def to_opencv_fisheye(
         fov = min(2 * max_theta_deg, 2 * math.degrees(kannala_brandt_monotone_limit(coeffs)) - 1e-6)
         # Newton with clamping, as cv2.fisheye.undistortPoints: where the polynomial cannot reach a
         # radius it returns the closest ray it can, and that ray's error is what a user gets.
-        theta_cv, _ = Lens("kannala_brandt", 1.0, 1.0, k=coeffs, fov_deg=fov).theta(s * w)
+        # cv2.fisheye.undistortPoints clamps the distorted angle theta_d to pi / 2 first.
+        theta_d = torch.clamp(s * w, max=math.pi / 2)
+        theta_cv, _ = Lens("kannala_brandt", 1.0, 1.0, k=coeffs, fov_deg=fov).theta(theta_d)
         err = torch.rad2deg((theta_cv - theta).abs())
         rx, ry = (float(c) for c in cam.r[0])
         ox, oy = (float(c) for c in cam.o[0])

@@ -1,0 +1,103 @@
+"""J_bimg ~ 0 when B's image is A's warped by the simulator's GT depth, pose and camera.
+
+This runs the module's own warp (:meth:`Depth360Module.reconstructions`, eq. trans) and blended
+loss on simulator frames with the true lenses (as "known" axisymmetric cameras), the GT Z-depth of
+A and the reference transform T_bar_AB from the velocities, and checks that a wrong pose, a wrong
+depth or a wrong camera make it clearly worse.
+"""
+
+import json
+
+import pytest
+import torch
+
+from depth360.data import GSSequenceDataset
+from depth360.losses import min_reprojection_loss, photometric_error
+from depth360.module import Depth360Module
+
+SIZE = 64
+
+
+@pytest.fixture(scope="module")
+def frames(tmp_path_factory):
+    from depth360.sim import ensure_builtin
+
+    cache = tmp_path_factory.mktemp("warp_cache")
+    paths = ensure_builtin(
+        "tiny",
+        cache_dir=cache,
+        progress=False,
+        workers=1,
+        image={"lens_size": SIZE},
+        # Clean sim-domain sequences without the (view-dependent) floor mirror.
+        domains={"sim": {"write_sequences": True, "frames": 16, "stride": 1, "reflection": 0.0}},
+        kitti={"enabled": False},
+    )
+    root = paths.gs_sim_root
+    train = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="train", n_g=5, m_r=1)
+    evals = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="eval")
+    camera = json.loads((root / train.sequences[0].name / "camera.json").read_text())
+    items = []
+    for i in range(len(train)):
+        torch.manual_seed(i)
+        item = train[i]
+        if abs(int(item["source_offsets"][0])) < 4:  # a wide baseline makes depth errors visible
+            continue
+        s, pos = train.index[i]
+        j = evals.index.index((s, pos))
+        item["depth"] = evals[j]["depth"]
+        items.append(item)
+        if len(items) == 3:
+            break
+    assert len(items) == 3
+    batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
+    return batch, camera
+
+
+def j_bimg(module, batch, depth, T_AB, **weights):
+    """J_bimg (sum over both target lenses) of GT-driven reconstructions."""
+    cams = module.predict_cameras(None, depth.shape[0], batch["flipped"])
+    points = [cams[a].rays(SIZE, SIZE)[0] * depth[:, a] for a in range(2)]
+    recon, valid = module.reconstructions(points, cams, T_AB, batch["sources"], batch["mask"])
+    total = 0.0
+    for a in range(2):
+        errors = torch.cat(
+            [photometric_error(recon[:, a, r], batch["target"][:, a], **weights) for r in range(2)], 1
+        )
+        scored = batch["mask"][:, a] & (batch["depth"][:, a] > 0) & cams[a].in_view(SIZE, SIZE)
+        loss, _, _ = min_reprojection_loss(errors, valid[:, a, :, 0], scored)
+        total += float(loss)
+    return total
+
+
+def module_with(camera, cx_shift=0.0):
+    known = {}
+    for name in ("front", "back"):
+        lens = dict(camera["lenses"][name]["lens"])
+        lens["cx"] += cx_shift
+        known[name] = lens
+    return Depth360Module(lens_size=(SIZE, SIZE), camera={"model": "known", "known": known})
+
+
+def test_blended_image_loss_vanishes_on_ground_truth(frames):
+    batch, camera = frames
+    m = module_with(camera)
+    depth, T = batch["depth"], batch["T_ref"]
+    l1 = {"ssim_weight": 0.0, "l1_weight": 1.0}
+    with torch.no_grad():
+        exact = j_bimg(m, batch, depth, T, **l1)
+        exact_paper_weights = j_bimg(m, batch, depth, T)
+        T_bad = T.clone()
+        T_bad[..., 0, 3] += 0.15  # 15 cm sideways
+        wrong_pose = j_bimg(m, batch, depth, T_bad, **l1)
+        wrong_depth = j_bimg(m, batch, depth * 1.5, T, **l1)
+        wrong_camera = j_bimg(module_with(camera, cx_shift=0.08), batch, depth, T, **l1)
+        no_motion = j_bimg(m, batch, depth, torch.eye(4).expand_as(T), **l1)
+        no_motion_paper_weights = j_bimg(m, batch, depth, torch.eye(4).expand_as(T))
+    # Per lens: ~1 % mean absolute error of images in [0, 1] (bilinear resampling of textures).
+    assert exact / 2 < 0.015
+    # With monodepth2's weights (0.85 SSIM on 3x3 windows) resampling costs more, still well below
+    # what the wrong (here: no) motion gives.
+    assert exact_paper_weights / 2 < 0.05 and exact_paper_weights < 0.6 * no_motion_paper_weights
+    for wrong in (wrong_pose, wrong_depth, wrong_camera, no_motion):
+        assert wrong > 1.2 * exact
