@@ -23,3 +23,11 @@ test: true
 test_ckpt: best
 # Metric returned to Hydra sweepers (e.g. Optuna); null returns nothing.
 optimized_metric: null
+# How sweeps/collect.py reports this run (experiments set their Table row and evaluation mode).
+report:
+  table: null
+  row: null
+  median_scaled: false
+  eval_set: sim
+  order: null
+  paper: null

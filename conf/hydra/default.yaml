@@ -2,7 +2,8 @@ run:
   dir: outputs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
 sweep:
   dir: multirun/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
-  subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  # Short, unique job folders (the full override list can exceed the file-name length limit).
+  subdir: ${hydra.job.num}_${task_name}_seed${seed}
 job:
   chdir: false
   config:

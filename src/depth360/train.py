@@ -10,6 +10,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf
 
 from depth360.metrics import format_table
+from depth360.results import write_results
 
 log = logging.getLogger(__name__)
 
@@ -67,4 +68,5 @@ def run_and_collect(cfg: DictConfig) -> dict[str, float]:
             f"\nDepth360 test results ({cfg.task_name}, {time.time() - start:.0f} s):\n{table}\n", flush=True
         )
     results["time/wall_s"] = time.time() - start
+    write_results(cfg, results)
     return results

@@ -22,6 +22,7 @@ from pathlib import Path
 import lightning as L
 from torch.utils.data import DataLoader, Dataset
 
+from depth360.data.distributed import eval_sampler
 from depth360.data.gs import GSSequenceDataset
 from depth360.data.io import DataError
 from depth360.data.simpairs import SimPairsDataset
@@ -168,6 +169,7 @@ class Depth360DataModule(L.LightningDataModule):
             dataset,
             batch_size=batch_size,
             shuffle=shuffle,
+            sampler=None if shuffle else eval_sampler(dataset),
             num_workers=self.num_workers,
             drop_last=shuffle,
             persistent_workers=self.num_workers > 0,

@@ -34,6 +34,7 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler
 
 from depth360.cameras import Lens, normalised_to_pixel_K
+from depth360.data.distributed import eval_sampler
 from depth360.data.io import DataError, read_image
 from depth360.data.transforms import resize_image, resize_mask
 
@@ -430,7 +431,9 @@ class SingleCameraDataModule(L.LightningDataModule):
                 SequentialSampler(dataset), self.eval_batch_size, False, dataset.group_ids()
             )
             return DataLoader(dataset, batch_sampler=sampler, **common)
-        return DataLoader(dataset, batch_size=self.eval_batch_size, shuffle=False, **common)
+        return DataLoader(
+            dataset, batch_size=self.eval_batch_size, shuffle=False, sampler=eval_sampler(dataset), **common
+        )
 
     def val_dataloader(self) -> list[DataLoader]:
         return [self._eval_loader(s.dataset, self.max_val_samples) for s in self.val_sets]

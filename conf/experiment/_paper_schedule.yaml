@@ -1,0 +1,17 @@
+# @package _global_
+# The paper's GS schedule (§IV-A), shared by the paper_<row> variants (not a Table I row itself):
+# 128x128 per lens, batches of 12 real + 12 simulator images, Adam at 1e-4 without decay, 40 epochs,
+# validation (and the best checkpoint) once per epoch.
+data:
+  lens_size: [128, 128]
+  batch_size_real: 12
+  batch_size_sim: 12
+model:
+  optim:
+    lr: 1.0e-4
+    step_size: null
+trainer:
+  max_epochs: 40
+  max_steps: -1
+  val_check_interval: 1.0
+  check_val_every_n_epoch: 1

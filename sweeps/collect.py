@@ -1,0 +1,213 @@
+"""Collect a sweep's runs into one table: mean ± std over seeds per experiment.
+
+    python sweeps/collect.py <multirun dir> [--out <dir>] [--name table1]
+
+Reads every ``results.json`` under the folder (``depth360.results`` writes one per run, in the run's
+output folder) and writes ``<out>/<name>.md`` (markdown), ``<out>/<name>.csv`` (one line per
+experiment: mean and std of each metric) and ``<out>/<name>_runs.csv`` (one line per run). Each
+experiment's row shows its own evaluation mode (``report.median_scaled``: raw or median-scaled
+metrics of ``report.eval_set``), its Table I label, the seeds it ran with and the wall time. Runs of a
+Hydra job folder without ``results.json`` (failed or unfinished) are listed as missing.
+
+Only the standard library: it runs anywhere the results files are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import statistics
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+RESULTS_FILE = "results.json"
+#: Column order and headers of the depth metrics (the paper's four first).
+METRICS = {
+    "abs_rel": "Abs-Rel",
+    "sq_rel": "Sq-Rel",
+    "rmse": "RMSE",
+    "a1": "δ<1.25",
+    "a2": "δ<1.25²",
+    "a3": "δ<1.25³",
+    "rmse_log": "RMSE log",
+}
+
+
+def find_runs(root: Path) -> tuple[list[dict], list[Path]]:
+    """The records under ``root`` and the Hydra job folders that have none."""
+    records = []
+    for path in sorted(root.rglob(RESULTS_FILE)):
+        try:
+            rec = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            print(f"collect: skipping unreadable {path}: {err}", file=sys.stderr)
+            continue
+        rec["_path"] = str(path)
+        records.append(rec)
+    done = {Path(r["_path"]).parent for r in records}
+    missing = sorted(
+        p.parent for p in root.rglob(".hydra") if p.is_dir() and p.parent not in done and p.parent != root
+    )
+    return records, missing
+
+
+def experiment_key(rec: dict) -> str:
+    return rec.get("experiment") or rec.get("task_name") or Path(rec["_path"]).parent.name
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    if not values:
+        return math.nan, math.nan
+    std = statistics.stdev(values) if len(values) > 1 else math.nan
+    return statistics.fmean(values), std
+
+
+def aggregate(records: Iterable[dict]) -> list[dict]:
+    """One row per experiment, in table order (``report.order``, then name)."""
+    groups: dict[str, list[dict]] = {}
+    for rec in records:
+        groups.setdefault(experiment_key(rec), []).append(rec)
+    rows = []
+    for name, recs in groups.items():
+        recs.sort(key=lambda r: (r.get("seed") is None, r.get("seed")))
+        report = recs[0].get("report") or {}
+        modes = {bool((r.get("report") or {}).get("median_scaled")) for r in recs}
+        if len(modes) > 1:
+            raise ValueError(f"collect: runs of {name} disagree on the evaluation mode (median_scaled)")
+        row = {
+            "experiment": name,
+            "row": report.get("row") or name,
+            "table": report.get("table"),
+            "order": report.get("order"),
+            "eval": "median-scaled" if modes.pop() else "raw",
+            "eval_set": report.get("eval_set", "sim"),
+            "seeds": [r.get("seed") for r in recs],
+            "n": len(recs),
+            "paper": report.get("paper") or {},
+        }
+        for m in METRICS:
+            row[m] = _mean_std([(r.get("table_metrics") or {}).get(m) for r in recs])
+        walls = [r.get("wall_s") for r in recs if r.get("wall_s") is not None]
+        row["wall_s_mean"] = statistics.fmean(walls) if walls else math.nan
+        row["wall_s_total"] = sum(walls) if walls else math.nan
+        rows.append(row)
+    rows.sort(key=lambda r: (r["order"] is None, r["order"] or 0, r["experiment"]))
+    return rows
+
+
+def _fmt(mean: float, std: float) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    return f"{mean:.3f}" if not math.isfinite(std) else f"{mean:.3f} ± {std:.3f}"
+
+
+def _fmt_time(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "–"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
+def markdown(rows: list[dict], missing: list[Path], root: Path) -> str:
+    heads = ["Method", "experiment", "eval", *METRICS.values(), "seeds", "wall / run", "paper Abs-Rel"]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for r in rows:
+        seeds = ", ".join(str(s) for s in r["seeds"])
+        paper = r["paper"].get("abs_rel")
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    r["row"],
+                    f"`{r['experiment']}`",
+                    f"{r['eval']} ({r['eval_set']})",
+                    *(_fmt(*r[m]) for m in METRICS),
+                    f"{seeds} (n={r['n']})",
+                    _fmt_time(r["wall_s_mean"]),
+                    "–" if paper is None else f"{paper:.3f}",
+                ]
+            )
+            + " |"
+        )
+    notes = [
+        "",
+        f"Collected from `{root}`: mean ± std (sample std) over seeds. Each row shows its own evaluation "
+        "mode: raw metrics, or median scaling per image (the paper's † rows).",
+    ]
+    if missing:
+        notes.append(f"Missing results ({len(missing)} runs without results.json):")
+        notes += [f"- `{p}`" for p in missing]
+    return "\n".join(lines + notes) + "\n"
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    fields = ["row", "experiment", "eval", "eval_set", "n", "seeds"]
+    for m in METRICS:
+        fields += [f"{m}_mean", f"{m}_std"]
+    fields += ["wall_s_mean", "wall_s_total", *(f"paper_{m}" for m in METRICS)]
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for r in rows:
+            out = {k: r[k] for k in ("row", "experiment", "eval", "eval_set", "n")}
+            out["seeds"] = " ".join(str(s) for s in r["seeds"])
+            for m in METRICS:
+                out[f"{m}_mean"], out[f"{m}_std"] = r[m]
+            out["wall_s_mean"], out["wall_s_total"] = r["wall_s_mean"], r["wall_s_total"]
+            for m in METRICS:
+                out[f"paper_{m}"] = r["paper"].get(m, "")
+            w.writerow(out)
+
+
+def write_runs_csv(records: list[dict], path: Path) -> None:
+    fields = ["experiment", "row", "seed", "eval", *METRICS, "wall_s", "path"]
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for rec in sorted(records, key=lambda r: (experiment_key(r), str(r.get("seed")))):
+            report = rec.get("report") or {}
+            tm = rec.get("table_metrics") or {}
+            w.writerow(
+                {
+                    "experiment": experiment_key(rec),
+                    "row": report.get("row"),
+                    "seed": rec.get("seed"),
+                    "eval": "median-scaled" if report.get("median_scaled") else "raw",
+                    **{m: tm.get(m, "") for m in METRICS},
+                    "wall_s": rec.get("wall_s"),
+                    "path": rec["_path"],
+                }
+            )
+
+
+def collect(root: Path, out: Path, name: str = "table1") -> dict[str, Path]:
+    """Write the table files; returns their paths."""
+    records, missing = find_runs(root)
+    if not records:
+        raise SystemExit(f"collect: no {RESULTS_FILE} under {root}")
+    rows = aggregate(records)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"md": out / f"{name}.md", "csv": out / f"{name}.csv", "runs": out / f"{name}_runs.csv"}
+    paths["md"].write_text(markdown(rows, missing, root))
+    write_csv(rows, paths["csv"])
+    write_runs_csv(records, paths["runs"])
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", type=Path, help="a Hydra multirun folder (or any folder of runs)")
+    ap.add_argument("--out", type=Path, default=None, help="output folder (default: the multirun folder)")
+    ap.add_argument("--name", default="table1", help="file name stem (default: table1)")
+    args = ap.parse_args(argv)
+    paths = collect(args.root, args.out or args.root, args.name)
+    print(paths["md"].read_text(), end="")
+    print(f"wrote {paths['md']}, {paths['csv']}, {paths['runs']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
