@@ -17,6 +17,11 @@ setup: $(STAMP)
 test: $(STAMP)
 	WANDB_MODE=offline $(PY) -m pytest $(PYTEST_ARGS)
 
+# The default job: the full method on the built-in simulator data (generated into ./data_cache on
+# first use), then the test table. Extra Hydra overrides: make train ARGS="trainer.max_steps=100".
+train: $(STAMP)
+	$(PY) train.py $(ARGS)
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks scripts train.py
 	$(VENV)/bin/ruff format --check src tests benchmarks scripts train.py

@@ -6,9 +6,9 @@ accelerator: auto
 strategy: auto
 devices: 1
 num_nodes: 1
-max_steps: 1200
+max_steps: 500
 max_epochs: -1
-val_check_interval: 300
+val_check_interval: 250
 check_val_every_n_epoch: null
 limit_train_batches: null
 limit_val_batches: null
