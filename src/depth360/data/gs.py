@@ -13,7 +13,6 @@ principal point, so geometry and images stay consistent.
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from depth360.data.io import (
     DataError,
     VelocityTable,
     list_frames,
+    load_or_skip,
     read_camera_json,
     read_dataset_header,
     read_depth,
@@ -35,8 +35,6 @@ from depth360.data.io import (
 )
 from depth360.data.transforms import lens_stack
 from depth360.geometry import CameraRig, integrate_trajectory, invert_se2, se2_to_matrix
-
-log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -235,29 +233,16 @@ class GSSequenceDataset(Dataset):
             "flipped": torch.tensor(flip),
         }
 
+    def _load(self, i: int) -> dict:
+        s, pos = self.index[i]
+        seq = self.sequences[s]
+        if self.mode == "train":
+            return self._train_item(seq, pos)
+        return {
+            "target": self._image(seq, pos, False),
+            "mask": self._mask(seq, False),
+            **self._eval_extras(seq, pos),
+        }
+
     def __getitem__(self, i: int) -> dict:
-        attempts = 0
-        while True:
-            s, pos = self.index[i]
-            seq = self.sequences[s]
-            try:
-                if self.mode == "train":
-                    item = self._train_item(seq, pos)
-                else:
-                    item = {
-                        "target": self._image(seq, pos, False),
-                        "mask": self._mask(seq, False),
-                        **self._eval_extras(seq, pos),
-                    }
-                item["skipped"] = torch.tensor(attempts)
-                return item
-            except DataError as exc:
-                if not self.skip:
-                    raise
-                attempts += 1
-                log.warning("skipping bad sample: %s", exc)
-                if attempts > 100:
-                    raise DataError(
-                        f"{self.root}: more than 100 consecutive bad samples; last: {exc}"
-                    ) from exc
-                i = (i + 1) % len(self.index)
+        return load_or_skip(self._load, i, len(self.index), self.skip, self.root)

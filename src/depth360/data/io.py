@@ -8,13 +8,21 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+import torch
 import yaml
+
+log = logging.getLogger(__name__)
+
+#: Consecutive bad samples after which skip mode gives up (the data is broken, not a few files).
+MAX_CONSECUTIVE_SKIPS = 100
 
 
 class DataError(ValueError):
@@ -224,3 +232,27 @@ def list_frames(folder: Path, suffixes: tuple[str, ...] = (".png", ".jpg", ".jpe
     if bad:
         raise DataError(f"{folder}: frame file names must be integer indices, got {bad[:3]}")
     return sorted(files, key=lambda p: int(p.stem))
+
+
+def load_or_skip(load: Callable[[int], dict], index: int, length: int, skip: bool, where: object) -> dict:
+    """``load(index)``; on a :class:`DataError`, raise - or with ``skip`` try the next samples.
+
+    The returned item carries ``skipped``: how many bad samples were passed over to produce it (the
+    module sums these across workers and processes and reports the total).
+    """
+    attempts = 0
+    while True:
+        try:
+            item = load(index)
+            item["skipped"] = torch.tensor(attempts)
+            return item
+        except DataError as exc:
+            if not skip:
+                raise
+            attempts += 1
+            log.warning("skipping bad sample: %s", exc)
+            if attempts > MAX_CONSECUTIVE_SKIPS:
+                raise DataError(
+                    f"{where}: more than {MAX_CONSECUTIVE_SKIPS} consecutive bad samples; last: {exc}"
+                ) from exc
+            index = (index + 1) % length

@@ -21,7 +21,6 @@ maps the intrinsics.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections import defaultdict
 from collections.abc import Hashable, Iterator, Sequence
@@ -35,10 +34,8 @@ from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, Sequent
 
 from depth360.cameras import Lens, normalised_to_pixel_K
 from depth360.data.distributed import eval_sampler
-from depth360.data.io import DataError, read_image
+from depth360.data.io import DataError, load_or_skip, read_image
 from depth360.data.transforms import resize_image, resize_mask
-
-log = logging.getLogger(__name__)
 
 #: ``(top, left, height, width)`` of a window of a stored image, in pixels.
 Window = tuple[int, int, int, int]
@@ -238,22 +235,7 @@ class SingleCameraSequenceDataset(Dataset):
         return item
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        attempts = 0
-        while True:
-            try:
-                item = self._load(self.samples[i])
-                item["skipped"] = torch.tensor(attempts)
-                return item
-            except DataError as exc:
-                if not self.skip:
-                    raise
-                attempts += 1
-                log.warning("skipping bad sample: %s", exc)
-                if attempts > 100:
-                    raise DataError(
-                        f"{self.name}: more than 100 consecutive bad samples; last: {exc}"
-                    ) from exc
-                i = (i + 1) % len(self.samples)
+        return load_or_skip(lambda j: self._load(self.samples[j]), i, len(self.samples), self.skip, self.name)
 
 
 # ----------------------------------------------------------------------------------- batching

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ from torch.utils.data import Dataset
 from depth360.data.io import (
     DataError,
     list_frames,
+    load_or_skip,
     read_camera_json,
     read_dataset_header,
     read_depth,
@@ -20,8 +20,6 @@ from depth360.data.io import (
     read_split,
 )
 from depth360.data.transforms import lens_stack
-
-log = logging.getLogger(__name__)
 
 
 class SimPairsDataset(Dataset):
@@ -114,19 +112,4 @@ class SimPairsDataset(Dataset):
         }
 
     def __getitem__(self, i: int) -> dict:
-        attempts = 0
-        while True:
-            try:
-                item = self._load(i)
-                item["skipped"] = torch.tensor(attempts)
-                return item
-            except DataError as exc:
-                if not self.skip:
-                    raise
-                attempts += 1
-                log.warning("skipping bad sample: %s", exc)
-                if attempts > 100:
-                    raise DataError(
-                        f"{self.root}: more than 100 consecutive bad samples; last: {exc}"
-                    ) from exc
-                i = (i + 1) % len(self.items)
+        return load_or_skip(self._load, i, len(self.items), self.skip, self.root)
