@@ -181,3 +181,23 @@ def test_unknown_config_keys_are_rejected():
         make(camera={"model": "fisheye"})
     with pytest.raises(ValueError, match="lens_size"):
         Depth360Module(lens_size=(60, 64))
+
+
+@pytest.mark.parametrize("through_camera", [False, True])
+def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
+    """J_lbl bounds depth; through the camera it could be lowered by lifting all rays instead."""
+    m = make(loss={"fcl": False, "lbl_camera_grad": through_camera})
+    m.train()
+    batch = real_batch()
+    # Depth far beyond the floor everywhere below the horizon, so J_lbl is active.
+    with torch.no_grad():
+        for p in m.depth_decoder.parameters():
+            p.zero_()
+    losses, _ = m.real_losses(batch)
+    assert float(losses["J_lbl"]) > 0
+    m.zero_grad()
+    losses["J_lbl"].backward()
+    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera_head.parameters() if p.grad is not None)
+    depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
+    assert depth_grad > 0
+    assert (camera_grad > 0) == through_camera

@@ -14,6 +14,7 @@ pose: true
 smooth: true
 blending: true
 automask: false
+lbl_camera_grad: false
 scales: [0, 1, 2, 3]
 footprint_diameter: 0.5
 footprint_points: 1400

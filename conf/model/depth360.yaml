@@ -19,6 +19,8 @@ optim:
   weight_decay: 0.0
   step_size: null
   gamma: 0.1
+  camera_lr_scale: 1.0
+  camera_warmup_steps: 0
 augment:
   color_prob: 0.5
   brightness: 0.2

@@ -124,6 +124,10 @@ class LossConfig:
     blending: bool = True  # min over B's front and back lens; False: same lens only
     automask: bool = False  # monodepth2's auto-masking (single-camera mode)
     scales: tuple[int, ...] = (0, 1, 2, 3)
+    #: Let J_lbl's gradient reach the camera. Off by default: through the camera, J_lbl is lowered
+    #: by lifting every point (shifting o_y, narrowing the rays) instead of fixing the depth, and the
+    #: learned lens drifts away from the true one (measured on the simulator; README, design notes).
+    lbl_camera_grad: bool = False
     footprint_diameter: float = 0.5
     footprint_points: int = 1400
     depth_l1_weight: float = 0.1  # Alhashim et al.'s weights
@@ -152,6 +156,11 @@ class OptimConfig:
     #: StepLR after this many epochs (monodepth2: 15 of 20); None keeps the rate constant.
     step_size: int | None = None
     gamma: float = 0.1
+    #: Learning rate of the camera head relative to ``lr`` (1 = the paper's single rate).
+    camera_lr_scale: float = 1.0
+    #: Steps during which the camera head is frozen at its initial (mid-range) lens while the depth
+    #: and pose networks find their feet (0 = train it from the start, as the paper).
+    camera_warmup_steps: int = 0
 
 
 @dataclass
@@ -295,6 +304,13 @@ class Depth360Module(L.LightningModule):
                 params = self.camera_head.forward_flip_averaged(features, features_flip)
             else:
                 params = self.camera_head(features)
+            if (
+                self.training
+                and self._trainer is not None
+                and self.global_step < self.optim_cfg.camera_warmup_steps
+            ):
+                # Frozen but still in the graph (DDP expects a gradient, here zero, for every parameter).
+                params = params.detach() + 0.0 * params
             params = params.view(batch, n, -1)
             return [
                 AxisymmetricCamera.from_network(
@@ -544,9 +560,8 @@ class Depth360Module(L.LightningModule):
                         extras.setdefault("choice", []).append(choice)
             if cfg.lbl:
                 for a in range(n):
-                    j_lbl = j_lbl + lower_boundary_loss(points[a], in_view[a], self.rig.h_cam) / len(
-                        cfg.scales
-                    )
+                    q = points[a] if cfg.lbl_camera_grad else rays[a].detach() * depth[:, a]
+                    j_lbl = j_lbl + lower_boundary_loss(q, in_view[a], self.rig.h_cam) / len(cfg.scales)
             if use_fcl:
                 for a, (gt, gt_mask) in enumerate(foot):
                     loss_a = footprint_consistency_loss(depth[:, a], gt, gt_mask & in_view[a])
@@ -779,8 +794,13 @@ class Depth360Module(L.LightningModule):
     # ------------------------------------------------------------------ optimisation
     def configure_optimizers(self):
         cfg = self.optim_cfg
+        camera = list(self.camera_head.parameters()) if self.camera_head is not None else []
+        camera_ids = {id(p) for p in camera}
+        groups = [{"params": [p for p in self.parameters() if id(p) not in camera_ids], "name": "networks"}]
+        if camera:
+            groups.append({"params": camera, "lr": cfg.lr * cfg.camera_lr_scale, "name": "camera"})
         # The fused kernel is exact Adam, one pass over the parameters instead of several.
-        opt = torch.optim.Adam(self.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
+        opt = torch.optim.Adam(groups, lr=cfg.lr, weight_decay=cfg.weight_decay, fused=True)
         if cfg.step_size is None:
             return opt
         sched = torch.optim.lr_scheduler.StepLR(opt, step_size=cfg.step_size, gamma=cfg.gamma)
