@@ -14,7 +14,7 @@ pose: true
 smooth: true
 blending: true
 automask: false
-lbl_camera_grad: false
+lbl_camera_grad: true
 scales: [0, 1, 2, 3]
 footprint_diameter: 0.5
 footprint_points: 1400

@@ -124,10 +124,10 @@ class LossConfig:
     blending: bool = True  # min over B's front and back lens; False: same lens only
     automask: bool = False  # monodepth2's auto-masking (single-camera mode)
     scales: tuple[int, ...] = (0, 1, 2, 3)
-    #: Let J_lbl's gradient reach the camera. Off by default: through the camera, J_lbl is lowered
-    #: by lifting every point (shifting o_y, narrowing the rays) instead of fixing the depth, and the
-    #: learned lens drifts away from the true one (measured on the simulator; README, design notes).
-    lbl_camera_grad: bool = False
+    #: Let J_lbl's gradient reach the camera (the paper: J_lbl is a function of the point cloud, so of
+    #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
+    #: lens closer to the truth and cost depth accuracy (README, "Design decisions").
+    lbl_camera_grad: bool = True
     footprint_diameter: float = 0.5
     footprint_points: int = 1400
     depth_l1_weight: float = 0.1  # Alhashim et al.'s weights
