@@ -79,6 +79,7 @@ def test_j_bimg_recovers_the_true_lens(sequences):
         opt.step()
     with torch.no_grad():
         after = errors(cameras())
+    print(f"camera recovery: before {before}, after {after}")  # shown with -s (the README's figures)
     for lens_before, lens_after in zip(before, after):
         assert lens_before["ray_err_median_deg"] > 5.0  # the initial lens is far from the truth
         assert lens_after["ray_err_median_deg"] < 1.0
