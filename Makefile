@@ -29,6 +29,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_camera.py
 	$(PY) benchmarks/bench_sim.py
+	$(PY) benchmarks/bench_train_step.py
 	$(PY) benchmarks/bench_predict.py
 
 clean:
