@@ -37,3 +37,39 @@ def run_train(overrides: list[str], out: Path, cache: Path | None = None) -> dic
     from depth360.train import run_and_collect
 
     return run_and_collect(compose_train(overrides, out, cache))
+
+
+def clean_sim_sequences(cache_dir: Path, size: int, frames: int):
+    """Clean ``sim``-domain sequences of the tiny preset (no view-dependent floor mirror, no KITTI).
+
+    Returns the train-mode dataset (A and its sources), ``sample(i)`` - item ``i`` drawn with seed ``i``,
+    with the GT Z-depth of its target frame added as ``depth`` - and the sequence's ``camera.json``.
+    """
+    import json
+
+    import torch
+
+    from depth360.data import GSSequenceDataset
+    from depth360.sim import ensure_builtin
+
+    paths = ensure_builtin(
+        "tiny",
+        cache_dir=cache_dir,
+        progress=False,
+        workers=1,
+        image={"lens_size": size},
+        domains={"sim": {"write_sequences": True, "frames": frames, "stride": 1, "reflection": 0.0}},
+        kitti={"enabled": False},
+    )
+    root = paths.gs_sim_root
+    train = GSSequenceDataset(root, "train", (size, size), mode="train", n_g=5, m_r=1)
+    evals = GSSequenceDataset(root, "train", (size, size), mode="eval")
+
+    def sample(i: int) -> dict:
+        torch.manual_seed(i)
+        item = train[i]
+        item["depth"] = evals[evals.index.index(train.index[i])]["depth"]
+        return item
+
+    camera = json.loads((root / train.sequences[0].name / "camera.json").read_text())
+    return train, sample, camera

@@ -6,13 +6,11 @@ mid-range initial lens) must converge to the simulator's true off-centre 190-deg
 paper's central claim, measured in ray-angle error over the image circle.
 """
 
-import json
-
 import pytest
 import torch
+from helpers import clean_sim_sequences
 
 from depth360.cameras import AxisymmetricCamera, Lens
-from depth360.data import GSSequenceDataset
 from depth360.losses import min_reprojection_loss, photometric_error
 from depth360.metrics import camera_errors
 from depth360.module import Depth360Module
@@ -22,29 +20,10 @@ SIZE = 64
 
 @pytest.fixture(scope="module")
 def sequences(tmp_path_factory):
-    from depth360.sim import ensure_builtin
-
-    paths = ensure_builtin(
-        "tiny",
-        cache_dir=tmp_path_factory.mktemp("camera_recovery"),
-        progress=False,
-        workers=1,
-        image={"lens_size": SIZE},
-        domains={"sim": {"write_sequences": True, "frames": 40, "stride": 1, "reflection": 0.0}},
-        kitti={"enabled": False},
-    )
-    root = paths.gs_sim_root
-    train = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="train", n_g=5, m_r=1)
-    evals = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="eval")
-    items = []
+    train, sample, camera = clean_sim_sequences(tmp_path_factory.mktemp("camera_recovery"), SIZE, frames=40)
     # ~27 views: with a dozen the surface near the 90-degree rim is under-determined and drifts.
-    for i in range(0, len(train), 3):
-        torch.manual_seed(i)
-        item = train[i]
-        item["depth"] = evals[evals.index.index(train.index[i])]["depth"]
-        items.append(item)
+    items = [sample(i) for i in range(0, len(train), 3)]
     batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
-    camera = json.loads((root / train.sequences[0].name / "camera.json").read_text())
     lenses = [Lens.from_dict(camera["lenses"][name]["lens"]) for name in ("front", "back")]
     return batch, lenses
 

@@ -6,12 +6,10 @@ A and the reference transform T_bar_AB from the velocities, and checks that a wr
 depth or a wrong camera make it clearly worse.
 """
 
-import json
-
 import pytest
 import torch
+from helpers import clean_sim_sequences
 
-from depth360.data import GSSequenceDataset
 from depth360.losses import min_reprojection_loss, photometric_error
 from depth360.module import Depth360Module
 
@@ -20,32 +18,12 @@ SIZE = 64
 
 @pytest.fixture(scope="module")
 def frames(tmp_path_factory):
-    from depth360.sim import ensure_builtin
-
-    cache = tmp_path_factory.mktemp("warp_cache")
-    paths = ensure_builtin(
-        "tiny",
-        cache_dir=cache,
-        progress=False,
-        workers=1,
-        image={"lens_size": SIZE},
-        # Clean sim-domain sequences without the (view-dependent) floor mirror.
-        domains={"sim": {"write_sequences": True, "frames": 16, "stride": 1, "reflection": 0.0}},
-        kitti={"enabled": False},
-    )
-    root = paths.gs_sim_root
-    train = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="train", n_g=5, m_r=1)
-    evals = GSSequenceDataset(root, "train", (SIZE, SIZE), mode="eval")
-    camera = json.loads((root / train.sequences[0].name / "camera.json").read_text())
+    train, sample, camera = clean_sim_sequences(tmp_path_factory.mktemp("warp_cache"), SIZE, frames=16)
     items = []
     for i in range(len(train)):
-        torch.manual_seed(i)
-        item = train[i]
+        item = sample(i)
         if abs(int(item["source_offsets"][0])) < 4:  # a wide baseline makes depth errors visible
             continue
-        s, pos = train.index[i]
-        j = evals.index.index((s, pos))
-        item["depth"] = evals[j]["depth"]
         items.append(item)
         if len(items) == 3:
             break

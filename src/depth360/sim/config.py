@@ -23,7 +23,7 @@ from depth360.cameras import Lens
 from depth360.geometry import CameraRig
 from depth360.sim.render import Shading
 from depth360.sim.robot import RobotBody
-from depth360.sim.scene import SceneConfig
+from depth360.sim.scene import RANGE_FIELDS, SceneConfig
 from depth360.sim.sensor import Sensor
 from depth360.sim.trajectory import TrajectoryConfig
 
@@ -222,18 +222,7 @@ def spec_from_config(cfg: DictConfig) -> SimSpec:
     body.validate(rig)
     s = cfg.scene
     scene = SceneConfig(
-        **{
-            k: _range(s[k], f"scene.{k}")
-            for k in (
-                "length",
-                "width",
-                "corridor_width",
-                "room_width",
-                "ceiling",
-                "door_width",
-                "light_spacing",
-            )
-        },
+        **{k: _range(s[k], f"scene.{k}") for k in RANGE_FIELDS},
         furniture_density=_number(s.furniture_density, "scene.furniture_density"),
         p_wide_opening=_number(s.p_wide_opening, "scene.p_wide_opening"),
         p_neighbour_door=_number(s.p_neighbour_door, "scene.p_neighbour_door"),

@@ -35,6 +35,10 @@ DOOR_HEIGHT = 2.1
 PRISM_WALL, PRISM_LINTEL, PRISM_FURNITURE, PRISM_PILLAR = 0, 1, 2, 3
 
 
+#: The SceneConfig fields that are (min, max) ranges, sampled per scene.
+RANGE_FIELDS = ("length", "width", "corridor_width", "room_width", "ceiling", "door_width", "light_spacing")
+
+
 @dataclass
 class SceneConfig:
     """Ranges of the procedural layout (metres).
@@ -59,15 +63,7 @@ class SceneConfig:
     p_inner_room: float = 0.5
 
     def validate(self, prefix: str = "scene") -> None:
-        for name in (
-            "length",
-            "width",
-            "corridor_width",
-            "room_width",
-            "ceiling",
-            "door_width",
-            "light_spacing",
-        ):
+        for name in RANGE_FIELDS:
             lo_hi = getattr(self, name)
             if len(lo_hi) != 2 or not (0 < lo_hi[0] <= lo_hi[1]) or not all(map(math.isfinite, lo_hi)):
                 raise ValueError(
