@@ -65,13 +65,17 @@ def _parse(path):
     return out
 
 
-def reference_depth(day_dir, velo_file, cam=2):
-    """The standard procedure written out point by point: velo -> cam -> rect -> P_rect, nearest wins."""
+def reference_depth(day_dir, velo_file, cam=2, vel_depth=True):
+    """monodepth2's ``generate_depth_map`` (the procedure behind the published Eigen ``gt_depths.npz``)
+    written out point by point: velo -> cam -> rect -> P_rect, rounded, one-based minus one; every
+    point written in order, then each ``sub2ind`` group (``row * (W - 1) + col - 1``, which merges a
+    row's last pixel with the next row's first) gets its minimum at its first point's pixel."""
     cc, vc = _parse(day_dir / "calib_cam_to_cam.txt"), _parse(day_dir / "calib_velo_to_cam.txt")
     width, height = (int(v) for v in cc[f"S_rect_0{cam}"])
     R, T = vc["R"].reshape(3, 3), vc["T"]
     R_rect, P = cc["R_rect_00"].reshape(3, 3), cc[f"P_rect_0{cam}"].reshape(3, 4)
-    best: dict[tuple[int, int], list[float]] = {}
+    depth = np.zeros((height, width))
+    groups: dict[int, list[tuple[int, int, float]]] = {}
     for x, y, z, _ in np.fromfile(velo_file, dtype=np.float32).reshape(-1, 4).tolist():
         if x < 0:  # behind the scanner
             continue
@@ -79,17 +83,21 @@ def reference_depth(day_dir, velo_file, cam=2):
         u, v, d = P @ np.append(rect, 1.0)
         col, row = round(u / d) - 1, round(v / d) - 1  # MATLAB's one-based pixels
         if 0 <= col < width and 0 <= row < height:
-            best.setdefault((row, col), []).append(d)
-    depth = np.zeros((height, width))
-    for (row, col), ds in best.items():
-        depth[row, col] = max(min(ds), 0.0)
-    return depth.astype(np.float32), max(len(ds) for ds in best.values())
+            value = x if vel_depth else d
+            depth[row, col] = value
+            groups.setdefault(row * (width - 1) + col - 1, []).append((row, col, value))
+    for pts in groups.values():
+        if len(pts) > 1:
+            depth[pts[0][0], pts[0][1]] = min(p[2] for p in pts)
+    depth[depth < 0] = 0
+    return depth.astype(np.float32), max(len(p) for p in groups.values())
 
 
 def test_gt_depths_equal_an_independent_projection(kitti):
     entries = read_split_file(kitti / "splits" / "eigen" / "test_files.txt")
     with np.load(kitti / "splits" / "eigen" / "gt_depths.npz") as npz:
         assert [str(f) for f in npz["files"]] == [f"{e.folder} {e.frame} {e.side}" for e in entries]
+        assert str(npz["kind"]) == "velodyne_x"
         most = 0
         for i, e in enumerate(entries):
             day = kitti / e.folder.split("/")[0]
@@ -102,6 +110,99 @@ def test_gt_depths_equal_an_independent_projection(kitti):
             assert np.array_equal(got, ref), f"item {i}: {np.abs(got - ref).max()}"
             assert (got > 80).any() and (got > 0).mean() > 0.05  # the scene exercises the 80 m cap
     assert most >= 2  # several points per pixel happened: "nearest wins" was exercised
+
+
+def write_full_size_day(root, n_frames=3, n_points=120_000, seed=7):
+    """A KITTI raw day at the real 1242x375 size with KITTI's real 2011_09_26 calibration, and scans of
+    about the real density (points over the camera's view at 5-80 m, a ground plane)."""
+    from helpers_kitti import (
+        FULL_SIZE,
+        P_RECT,
+        R_RECT_00,
+        VELO_R,
+        VELO_T,
+        calib_velo_to_cam_text,
+        fmt,
+    )
+
+    day = root / "2011_09_26"
+    drive = day / "2011_09_26_drive_0002_sync"
+    h, w = FULL_SIZE
+    lines = []
+    for c in (2, 3):
+        lines += [f"S_rect_0{c}: {fmt([w, h])}", f"P_rect_0{c}: {fmt(P_RECT[c])}"]
+    lines.append(f"R_rect_00: {fmt(R_RECT_00)}")
+    day.mkdir(parents=True)
+    (day / "calib_cam_to_cam.txt").write_text("\n".join(lines) + "\n")
+    (day / "calib_velo_to_cam.txt").write_text(calib_velo_to_cam_text())
+    assert np.asarray(VELO_R).size == 9 and np.asarray(VELO_T).size == 3
+    rng = np.random.default_rng(seed)
+    (drive / "image_02" / "data").mkdir(parents=True)
+    (drive / "velodyne_points" / "data").mkdir(parents=True)
+    for i in range(n_frames):
+        cv2.imwrite(str(drive / "image_02" / "data" / f"{i:010d}.png"), np.zeros((8, 8, 3), np.uint8))
+        x = rng.uniform(-10, 80, n_points)
+        y = x * rng.uniform(-0.8, 0.8, n_points)
+        z = np.where(rng.random(n_points) < 0.5, -1.73, -1.73 + rng.uniform(0, 3, n_points))
+        pts = np.stack([x, y, z, rng.random(n_points)], 1).astype(np.float32)
+        pts.tofile(drive / "velodyne_points" / "data" / f"{i:010d}.bin")
+    write_lines(
+        root / "splits" / "eigen" / "test_files.txt",
+        [f"2011_09_26/{drive.name} {i} l" for i in range(n_frames)],
+    )
+    return root
+
+
+def test_export_gt_reproduces_the_published_procedure_at_kittis_real_calibration(tmp_path):
+    """Bar: the default export equals monodepth2's ``generate_depth_map(..., 2, vel_depth=True)`` on a
+    tree with KITTI's real calibration (max abs difference < 1e-3 m, the same valid pixels); the
+    camera-Z variant (``--camera-z``) differs from it by the scanner-to-camera offset."""
+    root = write_full_size_day(tmp_path / "raw")
+    published = export_gt(root, root / "splits" / "eigen", tmp_path / "published.npz", progress=False)
+    camz = export_gt(root, root / "splits" / "eigen", tmp_path / "camz.npz", progress=False, vel_depth=False)
+    entries = read_split_file(root / "splits" / "eigen" / "test_files.txt")
+    with np.load(published) as a, np.load(camz) as b:
+        assert str(a["kind"]) == "velodyne_x" and str(b["kind"]) == "camera_z"
+        most = 0
+        for i, e in enumerate(entries):
+            velo = root / e.folder / "velodyne_points" / "data" / f"{e.frame:010d}.bin"
+            ref, dupes = reference_depth(root / "2011_09_26", velo)
+            most = max(most, dupes)
+            got, z = a[f"depth_{i:05d}"], b[f"depth_{i:05d}"]
+            assert got.shape == (375, 1242)
+            assert np.array_equal(got > 0, ref > 0)  # the same valid pixels
+            assert np.abs(got - ref).max() < 1e-3
+            assert (got > 0).sum() > 10_000
+            valid = got > 0
+            offset = got[valid] - z[valid]  # velodyne x - camera Z: the 0.27 m lever arm
+            assert 0.2 < np.median(offset) < 0.35, np.median(offset)
+        assert most >= 2  # pixels with several points: the minimum was exercised
+
+
+def test_export_gt_eigen_benchmark_reads_the_annotated_maps(kitti, tmp_path):
+    """``eigen_benchmark`` (improved GT): the annotated ``proj_depth`` maps, metres x 256, as monodepth2."""
+    raw = KittiRaw(kitti)
+    entries = read_split_file(kitti / "splits" / "eigen" / "test_files.txt")
+    split = tmp_path / "eigen_benchmark"
+    write_lines(split / "test_files.txt", [f"{e.folder} {e.frame} {e.side}" for e in entries])
+    maps = []
+    rng = np.random.default_rng(3)
+    for e in entries:
+        h, w = raw.image_size(e)
+        png = (rng.random((h, w)) < 0.3) * rng.integers(256, 80 * 256, (h, w))
+        path = raw.proj_depth_path(e)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), png.astype(np.uint16))
+        maps.append(png / 256.0)
+    out = export_gt(kitti, split, progress=False)  # auto: the split's name picks proj_depth
+    assert out == split / "gt_depths.npz"
+    with np.load(out) as npz:
+        assert str(npz["kind"]) == "proj_depth"
+        for i, ref in enumerate(maps):
+            np.testing.assert_allclose(npz[f"depth_{i:05d}"], ref, atol=1e-6)
+    raw.proj_depth_path(entries[1]).unlink()
+    with pytest.raises(DataError, match=r"annotated GT depth is missing: .*proj_depth/groundtruth/image_02"):
+        export_gt(kitti, split, tmp_path / "x.npz", progress=False)
 
 
 def test_simulator_calibration_files_read_and_project(tmp_path):

@@ -4,13 +4,16 @@
 * KITTI odometry: ``sequences/<seq>/calib.txt`` (``P0 .. P3``, ``Tr``) and ``poses/<seq>.txt``.
 * Cityscapes: ``camera/<split>/<city>/<name>_camera.json`` (``intrinsic: fx, fy, u0, v0``).
 
-:func:`project_velodyne` is the standard procedure behind every published KITTI ``gt_depths.npz``
-(monodepth2's ``generate_depth_map``): velodyne points with ``x >= 0`` (in front of the scanner) are
-mapped by ``P_rect_0c @ R_rect_00 @ [R|T]_velo->cam``, divided by depth, rounded to the nearest
-pixel and shifted by MATLAB's one-based ``-1``; where several points land on one pixel the nearest
-wins; negative depths become 0 (no depth). monodepth2 finds the colliding points with a
-``sub2ind`` that also merges the last pixel of a row with the first of the next; those pixels lie
-outside the Garg crop, so the exact per-pixel minimum used here gives the same evaluation.
+:func:`project_velodyne` is the procedure behind the published KITTI Eigen ``gt_depths.npz``
+(monodepth2's ``export_gt_depth.py``, ``generate_depth_map(calib_dir, velo, 2, vel_depth=True)``),
+reproduced exactly: velodyne points with ``x >= 0`` (in front of the scanner) are mapped by
+``P_rect_0c @ R_rect_00 @ [R|T]_velo->cam``, divided by depth, rounded to the nearest pixel and
+shifted by MATLAB's one-based ``-1``; the stored value is the point's velodyne ``x`` (its forward
+distance from the scanner, ``vel_depth``), not the camera's Z; every point is written in order (the
+last one wins), then each group of colliding points gets its minimum, written at its first point's
+pixel, and negative values become 0. The groups are monodepth2's ``sub2ind`` indices
+``row * (W - 1) + col - 1``, which also merge the last pixel of a row with the first of the next:
+reproduced too, so that the published file is matched everywhere, not only inside the Garg crop.
 """
 
 from __future__ import annotations
@@ -141,35 +144,59 @@ def read_velodyne(path: str | Path) -> np.ndarray:
     return raw.reshape(-1, 4)
 
 
-def project_velodyne(points: np.ndarray, P_velo_to_image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def project_velodyne(
+    points: np.ndarray, P_velo_to_image: np.ndarray, size: tuple[int, int], *, vel_depth: bool = True
+) -> np.ndarray:
     """Sparse depth map of velodyne points (the standard KITTI GT procedure, see the module docs).
 
     Args:
         points: ``(N, >=3)`` velodyne points (x forward).
         P_velo_to_image: ``(3, 4)`` velodyne -> homogeneous pixels (``P_rect @ R_rect @ velo_to_cam``).
         size: image ``(H, W)``.
+        vel_depth: store each point's velodyne ``x`` (its forward distance from the scanner), as the
+            published Eigen ``gt_depths.npz`` does (monodepth2's ``generate_depth_map(...,
+            vel_depth=True)``); ``False`` stores the rectified camera's Z. They differ by the
+            scanner-to-camera offset (about 0.27 m).
 
     Returns:
-        ``(H, W)`` float32 depth in metres, 0 where no point landed.
+        ``(H, W)`` float32 depth in metres, 0 where no point landed; several points in one pixel
+        keep the smallest value.
     """
     h, w = size
     pts = points[points[:, 0] >= 0, :3].astype(np.float64)
     homo = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
     im = homo @ P_velo_to_image.T  # (N, 3): x z, y z, z
-    depth = im[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        col = np.round(im[:, 0] / depth) - 1  # MATLAB's one-based pixels, as the reference code
-        row = np.round(im[:, 1] / depth) - 1
+        col = np.round(im[:, 0] / im[:, 2]) - 1  # MATLAB's one-based pixels, as the reference code
+        row = np.round(im[:, 1] / im[:, 2]) - 1
+    value = pts[:, 0] if vel_depth else im[:, 2]
     ok = (col >= 0) & (row >= 0) & (col < w) & (row < h)
-    flat = np.full(h * w, np.inf)
-    np.minimum.at(flat, row[ok].astype(np.int64) * w + col[ok].astype(np.int64), depth[ok])
-    flat[~np.isfinite(flat) | (flat < 0)] = 0.0
+    col, row, value = col[ok].astype(np.int64), row[ok].astype(np.int64), value[ok]
+    flat = np.zeros(h * w)
+    pixel = row * w + col
+    # Written in point order, the last point of a pixel stays (numpy's fancy assignment in practice,
+    # made explicit here).
+    _, from_end = np.unique(pixel[::-1], return_index=True)
+    last = len(pixel) - 1 - from_end
+    flat[pixel[last]] = value[last]
+    group = row * (w - 1) + col - 1  # monodepth2's sub2ind (see the module docs)
+    _, first, inverse, counts = np.unique(group, return_index=True, return_inverse=True, return_counts=True)
+    lowest = np.full(len(first), np.inf)
+    np.minimum.at(lowest, inverse, value)
+    dupes = counts > 1
+    flat[pixel[first[dupes]]] = lowest[dupes]
+    flat[flat < 0] = 0.0
     return flat.reshape(h, w).astype(np.float32)
 
 
-def generate_depth_map(calib: KittiRawCalib, velodyne_path: str | Path, cam: int = 2) -> np.ndarray:
-    """GT depth ``(H, W)`` float32 of camera ``cam`` from one velodyne scan (H, W from ``S_rect``)."""
-    return project_velodyne(read_velodyne(velodyne_path), calib.P_velo_to_image(cam), calib.image_size(cam))
+def generate_depth_map(
+    calib: KittiRawCalib, velodyne_path: str | Path, cam: int = 2, *, vel_depth: bool = True
+) -> np.ndarray:
+    """GT depth ``(H, W)`` float32 of camera ``cam`` from one velodyne scan (H, W from ``S_rect``);
+    ``vel_depth`` as :func:`project_velodyne` (the published files' convention by default)."""
+    return project_velodyne(
+        read_velodyne(velodyne_path), calib.P_velo_to_image(cam), calib.image_size(cam), vel_depth=vel_depth
+    )
 
 
 # ----------------------------------------------------------------------------------- odometry

@@ -24,6 +24,7 @@ from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from torch.utils.data import Dataset
@@ -192,9 +193,31 @@ class KittiRaw:
         calib = self.calib(entry.folder)
         return pixels_to_normalised_K(calib.K(cam), *calib.image_size(cam))
 
-    def depth_map(self, entry: SplitEntry) -> np.ndarray:
-        """``(H, W)`` float32 GT depth of the entry's camera from its velodyne scan."""
-        return generate_depth_map(self.calib(entry.folder), self.velodyne_path(entry), SIDES[entry.side])
+    def proj_depth_path(self, entry: SplitEntry) -> Path:
+        """The improved (annotated) GT map of the KITTI depth benchmark, where monodepth2 reads it."""
+        cam = f"image_0{SIDES[entry.side]}"
+        return self.root / entry.folder / "proj_depth" / "groundtruth" / cam / f"{entry.frame:010d}.png"
+
+    def depth_map(self, entry: SplitEntry, *, vel_depth: bool = True) -> np.ndarray:
+        """``(H, W)`` float32 GT depth of the entry's camera from its velodyne scan (the velodyne's
+        forward distance by default, as the published files; camera Z with ``vel_depth=False``)."""
+        return generate_depth_map(
+            self.calib(entry.folder), self.velodyne_path(entry), SIDES[entry.side], vel_depth=vel_depth
+        )
+
+    def proj_depth_map(self, entry: SplitEntry) -> np.ndarray:
+        """``(H, W)`` float32 annotated GT (16-bit PNG / 256 m, 0 = none), checked against the calib size."""
+        path = self.proj_depth_path(entry)
+        raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if raw is None:
+            raise DataError(f"{entry.where}: annotated GT depth is missing or unreadable: {path}")
+        if raw.dtype != np.uint16 or raw.ndim != 2:
+            raise DataError(f"{path}: expected a 16-bit single-channel PNG, got {raw.dtype} {raw.shape}")
+        if raw.shape != self.image_size(entry):
+            raise DataError(
+                f"{path}: size {raw.shape[::-1]} (W x H), the calibration says {self.image_size(entry)[::-1]}"
+            )
+        return raw.astype(np.float32) / 256.0
 
 
 def median_intrinsics(raw: KittiRaw, entries: Sequence[SplitEntry]) -> Intrinsics:
@@ -374,36 +397,71 @@ class KittiDepthEvalDataset(Dataset):
 
 
 # ----------------------------------------------------------------------------------- export
+GT_SOURCES = ("auto", "velodyne", "proj_depth")
+
+
 def export_gt(
-    root: str | Path, split: str | Path, out: str | Path | None = None, progress: bool = True
+    root: str | Path,
+    split: str | Path,
+    out: str | Path | None = None,
+    progress: bool = True,
+    *,
+    source: str = "auto",
+    vel_depth: bool = True,
 ) -> Path:
-    """Project the velodyne scans of a test split into ``gt_depths.npz`` (once, before testing).
+    """Write the GT depths of a test split to ``gt_depths.npz`` (once, before testing).
+
+    By default this reproduces the published files (monodepth2's ``export_gt_depth.py``): for the
+    ``eigen`` split the velodyne scans projected with the velodyne's forward distance as the value
+    (:func:`depth360.data.calib.project_velodyne`), for ``eigen_benchmark`` the annotated maps
+    ``<drive>/proj_depth/groundtruth/image_02/<frame>.png`` (16-bit, metres x 256).
 
     Args:
         root: KITTI raw root.
         split: the split file, or a folder with ``test_files.txt``.
         out: output file (default: ``gt_depths.npz`` beside the split file, as monodepth2).
+        source: ``velodyne``, ``proj_depth`` or ``auto`` (``proj_depth`` for a split folder named
+            ``eigen_benchmark``, else ``velodyne``).
+        vel_depth: velodyne source only: ``False`` stores the camera's Z instead of the published
+            forward distance (about 0.27 m more; not comparable with published numbers).
 
     Returns:
         The written path.
     """
+    if source not in GT_SOURCES:
+        raise ValueError(f"source: expected one of {GT_SOURCES}, got {source!r}")
     path = split_file(split, "test_files.txt")
+    if source == "auto":
+        source = "proj_depth" if path.parent.name == "eigen_benchmark" else "velodyne"
     entries = read_split_file(path)
     raw = KittiRaw(root)
-    raw.check(entries, offsets=(0,), velodyne=True)
+    raw.check(entries, offsets=(0,), velodyne=source == "velodyne")
+    if source == "proj_depth":
+        missing = [e for e in entries if not raw.proj_depth_path(e).is_file()]
+        if missing:
+            raise DataError(
+                f"{missing[0].where}: annotated GT depth is missing: {raw.proj_depth_path(missing[0])} "
+                f"({len(missing)} of {len(entries)} frames); the KITTI depth benchmark's "
+                "data_depth_annotated maps go into each drive as proj_depth/groundtruth/image_0{2,3}/"
+            )
     out = Path(out) if out is not None else path.parent / "gt_depths.npz"
     out.parent.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
+    def gt(e: SplitEntry) -> np.ndarray:
+        return raw.proj_depth_map(e) if source == "proj_depth" else raw.depth_map(e, vel_depth=vel_depth)
+
     files = np.array([f"{e.folder} {e.frame} {e.side}" for e in entries])
+    kind = "proj_depth" if source == "proj_depth" else ("velodyne_x" if vel_depth else "camera_z")
     tmp = out.with_name(out.name + ".tmp")
     # The .npz layout written one map at a time (np.savez_compressed would hold them all in memory).
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for i, e in enumerate(tqdm(entries, desc="velodyne -> GT depth", disable=not progress)):
+        for i, e in enumerate(tqdm(entries, desc=f"{source} -> GT depth", disable=not progress)):
             with zf.open(f"depth_{i:05d}.npy", "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, raw.depth_map(e), allow_pickle=False)
-        with zf.open("files.npy", "w") as fh:
-            np.lib.format.write_array(fh, files, allow_pickle=False)
+                np.lib.format.write_array(fh, gt(e), allow_pickle=False)
+        for name, value in (("files", files), ("kind", np.array(kind))):
+            with zf.open(f"{name}.npy", "w") as fh:
+                np.lib.format.write_array(fh, value, allow_pickle=False)
     tmp.replace(out)  # never leave a half-written file under the final name
     return out
 
@@ -490,9 +548,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     exp.add_argument("--split", required=True, help="test split file, or a folder with test_files.txt")
     exp.add_argument("--out", default=None, help="output .npz (default: gt_depths.npz beside the split file)")
     exp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    exp.add_argument(
+        "--source",
+        choices=GT_SOURCES,
+        default="auto",
+        help="velodyne scans or the annotated proj_depth maps (auto: proj_depth for eigen_benchmark)",
+    )
+    exp.add_argument(
+        "--camera-z",
+        action="store_true",
+        help="store camera Z instead of the velodyne forward distance of the published files",
+    )
     args = parser.parse_args(argv)
     try:
-        out = export_gt(args.root, args.split, args.out, progress=not args.no_progress)
+        out = export_gt(
+            args.root,
+            args.split,
+            args.out,
+            progress=not args.no_progress,
+            source=args.source,
+            vel_depth=not args.camera_z,
+        )
     except DataError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
