@@ -22,6 +22,8 @@ evaluation:
   max_depth: null
   median_scaling: null
   camera_error_size: null
+  z_max_angle_deg: null
+  reference_rows: null
 # Overrides of the checkpoint's camera settings that do not change the weights (null keeps them).
 camera:
   flip_average_at_eval: null

@@ -24,6 +24,13 @@ from collections.abc import Iterable
 from pathlib import Path
 
 RESULTS_FILE = "results.json"
+#: Reference rows beside every table (``view_metrics`` of the results files).
+REFERENCES = {
+    "oracle": "oracle (GT through the model's clamps, true lens)",
+    "constant": "constant (median GT)",
+}
+#: Secondary Abs-Rel columns: Z-depth within 80 degrees of the axis, Z over the whole image circle.
+SECONDARY = {"z80": "Z Abs-Rel (≤80°)", "z": "Z Abs-Rel (full circle)"}
 #: Column order and headers of the depth metrics (the paper's four first).
 METRICS = {
     "abs_rel": "Abs-Rel",
@@ -91,11 +98,38 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         }
         for m in METRICS:
             row[m] = _mean_std([(r.get("table_metrics") or {}).get(m) for r in recs])
+        for view in SECONDARY:
+            row[f"{view}_abs_rel"] = _mean_std(
+                [((r.get("view_metrics") or {}).get(view) or {}).get("abs_rel") for r in recs]
+            )
         walls = [r.get("wall_s") for r in recs if r.get("wall_s") is not None]
         row["wall_s_mean"] = statistics.fmean(walls) if walls else math.nan
         row["wall_s_total"] = sum(walls) if walls else math.nan
         rows.append(row)
     rows.sort(key=lambda r: (r["order"] is None, r["order"] or 0, r["experiment"]))
+    return rows
+
+
+def reference_rows(records: Iterable[dict]) -> list[dict]:
+    """The oracle and constant rows of each (evaluation set, mode) the runs report: computed by each
+    run on its own test set through the same metric path (mean over the runs that carry them)."""
+    groups: dict[tuple[str, str, str], list[dict]] = {}
+    for rec in records:
+        report = rec.get("report") or {}
+        mode = "median-scaled" if report.get("median_scaled") else "raw"
+        for view, label in REFERENCES.items():
+            metrics = (rec.get("view_metrics") or {}).get(view)
+            if metrics:
+                groups.setdefault((label, str(report.get("eval_set", "sim")), mode), []).append(rec)
+    rows = []
+    for (label, eval_set, mode), recs in sorted(groups.items()):
+        view = next(v for v, lab in REFERENCES.items() if lab == label)
+        row = {"row": label, "experiment": view, "eval": mode, "eval_set": eval_set, "n": len(recs)}
+        for m in METRICS:
+            row[m] = _mean_std([rec["view_metrics"][view].get(m) for rec in recs])
+        for sec in SECONDARY:
+            row[f"{sec}_abs_rel"] = (math.nan, math.nan)
+        rows.append(row)
     return rows
 
 
@@ -111,9 +145,35 @@ def _fmt_time(seconds: float) -> str:
     return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
 
 
-def markdown(rows: list[dict], missing: list[Path], root: Path) -> str:
-    heads = ["Method", "experiment", "eval", *METRICS.values(), "seeds", "wall / run", "paper Abs-Rel"]
+def markdown(rows: list[dict], missing: list[Path], root: Path, references: list[dict] | None = None) -> str:
+    heads = [
+        "Method",
+        "experiment",
+        "eval",
+        *METRICS.values(),
+        *SECONDARY.values(),
+        "seeds",
+        "wall / run",
+        "paper Abs-Rel",
+    ]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    for r in references or []:
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    f"*{r['row']}*",
+                    f"*{r['experiment']}*",
+                    f"{r['eval']} ({r['eval_set']})",
+                    *(_fmt(*r[m]) for m in METRICS),
+                    *("–" for _ in SECONDARY),
+                    f"(n={r['n']})",
+                    "–",
+                    "–",
+                ]
+            )
+            + " |"
+        )
     for r in rows:
         seeds = ", ".join(str(s) for s in r["seeds"])
         paper = r["paper"].get("abs_rel")
@@ -125,6 +185,7 @@ def markdown(rows: list[dict], missing: list[Path], root: Path) -> str:
                     f"`{r['experiment']}`",
                     f"{r['eval']} ({r['eval_set']})",
                     *(_fmt(*r[m]) for m in METRICS),
+                    *(_fmt(*r[f"{v}_abs_rel"]) for v in SECONDARY),
                     f"{seeds} (n={r['n']})",
                     _fmt_time(r["wall_s_mean"]),
                     "–" if paper is None else f"{paper:.3f}",
@@ -135,7 +196,10 @@ def markdown(rows: list[dict], missing: list[Path], root: Path) -> str:
     notes = [
         "",
         f"Collected from `{root}`: mean ± std (sample std) over seeds. Each row shows its own evaluation "
-        "mode: raw metrics, or median scaling per image (the paper's † rows).",
+        "mode: raw metrics, or median scaling per image (the paper's † rows). The depth metrics are on "
+        "range (distance along the ray) where the set has the true camera; the Z columns are secondary. "
+        "The italic reference rows are computed on the same test set through the same metric path: "
+        "the oracle (what a perfect network scores) and a constant prediction (what no learning scores).",
     ]
     if missing:
         notes.append(f"Missing results ({len(missing)} runs without results.json):")
@@ -191,7 +255,7 @@ def collect(root: Path, out: Path, name: str = "table1") -> dict[str, Path]:
     rows = aggregate(records)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"md": out / f"{name}.md", "csv": out / f"{name}.csv", "runs": out / f"{name}_runs.csv"}
-    paths["md"].write_text(markdown(rows, missing, root))
+    paths["md"].write_text(markdown(rows, missing, root, reference_rows(records)))
     write_csv(rows, paths["csv"])
     write_runs_csv(records, paths["runs"])
     return paths

@@ -95,6 +95,11 @@ def _fake_run(root: Path, job: str, experiment: str, seed: int, abs_rel: float, 
         "seed": seed,
         "report": {"row": f"row {experiment}", "median_scaled": ms, "eval_set": "sim", "order": order},
         "table_metrics": {"abs_rel": abs_rel, "a1": 0.5},
+        "view_metrics": {
+            "oracle": {"abs_rel": 0.0, "a1": 1.0},
+            "constant": {"abs_rel": 0.6 if ms else 0.8, "a1": 0.3},
+            "z80": {"abs_rel": 2 * abs_rel},
+        },
         "wall_s": 100.0 + seed,
         "metrics": {},
     }
@@ -122,6 +127,13 @@ def test_collect_mean_std_order_and_missing_runs(tmp_path):
     assert "| row b | `b` | raw (sim) | 0.300 ± 0.100 |" in md
     assert "| row a | `a` | median-scaled (sim) | 0.900 |" in md
     assert "4_c_seed0" in md and "Missing results (1 runs" in md
+    # Reference rows per (set, mode), and the secondary Z column beside the headline.
+    oracle = "| *oracle (GT through the model's clamps, true lens)* | *oracle* |"
+    assert f"{oracle} median-scaled (sim) | 0.000 |" in md and f"{oracle} raw (sim) | 0.000 ± 0.000 |" in md
+    assert "| *constant (median GT)* | *constant* | raw (sim) | 0.800 ± 0.000 |" in md  # 3 runs
+    assert "| *constant (median GT)* | *constant* | median-scaled (sim) | 0.600 |" in md
+    b_line = next(line for line in md.splitlines() if line.startswith("| row b "))
+    assert "| 0.600 ± 0.200 |" in b_line  # z80 Abs-Rel, mean ± std over the seeds
     assert len(list(csv.DictReader(paths["runs"].open()))) == 4
 
 

@@ -18,3 +18,5 @@ flip_prob: 0.5
 on_error: raise
 num_workers: 2
 max_eval_samples: null
+# Which built-in domain supplies the sequences: real (sensor effects) or sim (clean; preset ladder).
+builtin_sequences: real

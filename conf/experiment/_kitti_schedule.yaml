@@ -8,6 +8,8 @@
 model:
   n_lenses: 1
   max_depth: 100.0
+  depth_output: z       # monodepth2's Z-depth (a pinhole camera has no rim)
+  init_depth: null      # monodepth2's init
   optim: {lr: 1.0e-4, step_size: 15, gamma: 0.1}
   evaluation: {min_depth: 1.0e-3, max_depth: 80.0}
 loss:

@@ -7,7 +7,15 @@ depth_weights: null
 pose_weights: null
 min_depth: 0.1
 max_depth: 20.0
+# What f_depth predicts: range (distance along the ray; the fisheye default - Z tends to 0 at the
+# 90-degree rim, where min_depth would clamp valid GT) or z (the paper's / monodepth2's Z-depth).
+depth_output: range
+# The untrained network's depth (m, in depth_output's sense): about the median range of indoor
+# scenes, so the first warps are at a plausible scale; null = monodepth2's init (~2 x min_depth).
+init_depth: 2.0
 pose_input: spherical
+# net (f_pose, the paper) or reference (T_AB from the integrated velocities: the ladder's rung a).
+pose_source: net
 rig:
   h_cam: 0.57
   l_cam: 0.12
@@ -32,4 +40,8 @@ evaluation:
   max_depth: ${model.max_depth}
   median_scaling: [false, true]
   camera_error_size: 256
+  # The z80 view: Z-depth of rays within this angle of the axis (range is the headline).
+  z_max_angle_deg: 80.0
+  # Oracle (GT through the network's clamps and the true lens) and constant rows in every test table.
+  reference_rows: true
 log_images_every_n_steps: 0

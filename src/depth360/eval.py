@@ -92,7 +92,14 @@ def run(cfg: DictConfig) -> dict[str, float]:
         "data": OmegaConf.to_container(data, resolve=True),
         "evaluation": {
             k: getattr(model.eval_cfg, k)
-            for k in ("min_depth", "max_depth", "median_scaling", "camera_error_size")
+            for k in (
+                "min_depth",
+                "max_depth",
+                "median_scaling",
+                "camera_error_size",
+                "z_max_angle_deg",
+                "reference_rows",
+            )
         },
         "flip_average_at_eval": model.camera_cfg.flip_average_at_eval,
         "wall_s": round(time.time() - start, 2),

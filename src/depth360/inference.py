@@ -84,7 +84,8 @@ def load_model(
     Args:
         ckpt: checkpoint path (Lightning's ModelCheckpoint files).
         evaluation: overrides of the module's ``evaluation`` settings (:class:`EvalConfig` keys:
-            ``min_depth``, ``max_depth``, ``median_scaling``, ``camera_error_size``).
+            ``min_depth``, ``max_depth``, ``median_scaling``, ``camera_error_size``, ``z_max_angle_deg``,
+            ``reference_rows``).
         camera: overrides of its ``camera`` settings that do not change the weights, e.g.
             ``flip_average_at_eval`` or ``lookup``. ``None`` values keep the checkpoint's.
     """
@@ -256,7 +257,9 @@ class Depth360Deploy(nn.Module):
             r, v = cam.rays(h, w)
             rays.append(r)
             valid.append(v[:, 0])
-        points = torch.stack(rays, 1) * depth.unsqueeze(2)
+        ray_stack = torch.stack(rays, 1)  # (B, L, 3, h, w), Z = 1
+        depth = m.z_depth(depth.flatten(0, 1).unsqueeze(1), ray_stack.flatten(0, 1)).view(b, n, h, w)
+        points = ray_stack * depth.unsqueeze(2)
         out: list[torch.Tensor] = [depth, points, torch.stack(valid, 1)]
         if isinstance(cameras[0], AxisymmetricCamera):
             out += [torch.stack([getattr(c, k) for c in cameras], 1) for k in "bhro"]

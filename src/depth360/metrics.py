@@ -233,6 +233,16 @@ def format_table(results: dict[str, float], title: str = "test") -> str:
         lines.append(
             f"| {row} | " + " | ".join(f"{vals.get(m, float('nan')):.3f}" for m in DEPTH_METRICS) + " |"
         )
+    if any("/" in row for row in rows):
+        lines += ["", TABLE_LEGEND]
     if extra:
         lines += ["", "| camera | value |", "|---|---|", *extra]
     return "\n".join(lines)
+
+
+TABLE_LEGEND = (
+    "Rows: `<set>` = range (distance along the ray: the headline on sets with the true camera; Z-depth "
+    "on pinhole sets), `/z80` = Z-depth of rays within 80 deg of the axis, `/z` = Z-depth over the whole "
+    "image circle (the paper's metric), `/floor` = floor pixels, `/oracle` = GT through the network's "
+    "clamps and the true lens, `/constant` = each image's median GT everywhere."
+)

@@ -18,6 +18,7 @@ Every ablation of Table I is a config: switches in :class:`LossConfig`, the came
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -40,15 +41,14 @@ from depth360.geometry import CameraRig, footprint_disc, footprint_points, pose_
 from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.losses import (
     alhashim_depth_loss,
+    blended_image_loss,
     footprint_consistency_loss,
     lower_boundary_loss,
-    min_reprojection_loss,
-    photometric_error,
     pose_loss,
     smoothness_loss,
 )
-from depth360.metrics import ATEMetric, DepthMetrics, MeanCamera, camera_errors
-from depth360.nets import CameraHead, DepthDecoder, PoseNet, ResnetEncoder, disp_to_depth
+from depth360.metrics import ATEMetric, DepthMetrics, MeanCamera, camera_errors, masked_median
+from depth360.nets import CameraHead, DepthDecoder, PoseNet, ResnetEncoder, depth_to_disp, disp_to_depth
 from depth360.utils.checks import check_finite
 
 
@@ -144,6 +144,10 @@ class LossConfig:
 class EvalConfig:
     min_depth: float = 1e-3
     max_depth: float = 20.0
+    #: The ``z80`` view: Z-depth of the rays within this angle of the optical axis.
+    z_max_angle_deg: float = 80.0
+    #: Oracle and constant rows beside every test table (same metric path as the model's).
+    reference_rows: bool = True
     #: Report metrics both without and with median scaling (the paper's † rows use the latter).
     median_scaling: tuple[bool, ...] = (False, True)
     camera_error_size: int = 256
@@ -175,6 +179,12 @@ class AugmentConfig:
 
 
 LENS_NAMES = ("front", "back")
+#: Depth views of every evaluation set: ``main`` (range where GT range exists - the headline on
+#: fisheye data - else Z), ``z80`` (Z-depth of rays within ``z_max_angle_deg`` of the axis), ``z``
+#: (Z over the whole image circle: the paper's metric, secondary), ``floor`` (main, floor pixels).
+EVAL_VIEWS = ("main", "z80", "z", "floor")
+#: Reference rows of the test tables (see :meth:`Depth360Module._reference_views`).
+REFERENCE_VIEWS = ("oracle", "oracle_z80", "constant", "constant_z80")
 
 
 # ---------------------------------------------------------------------------------------- module
@@ -187,7 +197,17 @@ class Depth360Module(L.LightningModule):
         num_layers: ResNet depth of the depth and pose encoders (18 in the paper).
         depth_weights, pose_weights: optional local torchvision ResNet weight files.
         min_depth, max_depth: range of ``disp_to_depth`` (indoor 0.1-20 m, KITTI 0.1-100 m).
+        depth_output: what the depth network predicts: ``range`` (distance along the ray, the
+            fisheye default: it stays >= the nearest surface everywhere, while Z -> 0 at the 90-degree
+            rim and a ``min_depth`` clamp on Z would cut off valid GT there) or ``z`` (the paper's and
+            monodepth2's Z-depth; pinhole cameras; the default here, the built-in config picks range).
+        init_depth: the depth (in ``depth_output``'s sense) the untrained network predicts, e.g. the
+            median depth of the domain (the decoder's output biases are set to it); None keeps
+            monodepth2's init (sigmoid 0.5, i.e. ~2 * min_depth).
         pose_input: ``spherical`` (both lenses side by side, the full 360 view) or ``front``.
+        pose_source: ``net`` (f_pose, the paper) or ``reference``: T_AB taken from the batch's
+            reference motion (integrated velocities; exact on the simulator), for experiments that
+            learn depth with the pose given (the self-supervision ladder's first rung).
         rig, camera, loss, optim, augment, evaluation: see the config dataclasses.
         log_images_every_n_steps: image panels for the dashboards (0 = never).
     """
@@ -201,7 +221,10 @@ class Depth360Module(L.LightningModule):
         pose_weights: str | None = None,
         min_depth: float = 0.1,
         max_depth: float = 20.0,
+        depth_output: str = "z",
+        init_depth: float | None = None,
         pose_input: str = "spherical",
+        pose_source: str = "net",
         rig: Mapping | None = None,
         camera: Mapping | None = None,
         loss: Mapping | None = None,
@@ -222,6 +245,16 @@ class Depth360Module(L.LightningModule):
             raise ValueError(f"lens_size: expected multiples of 32 and >= 64, got {self.lens_size}")
         self.n_lenses = n_lenses
         self.min_depth, self.max_depth = float(min_depth), float(max_depth)
+        if depth_output not in ("range", "z"):
+            raise ValueError(f"model.depth_output: expected 'range' or 'z', got {depth_output!r}")
+        if pose_source not in ("net", "reference"):
+            raise ValueError(f"model.pose_source: expected 'net' or 'reference', got {pose_source!r}")
+        if init_depth is not None and not self.min_depth < float(init_depth) < self.max_depth:
+            raise ValueError(
+                f"model.init_depth: expected a depth inside (min_depth, max_depth) = "
+                f"({self.min_depth}, {self.max_depth}), got {init_depth}"
+            )
+        self.depth_output, self.pose_source = depth_output, pose_source
         self.pose_input = pose_input
         self.rig = CameraRig(**dict(rig or {}))
         self.camera_cfg: CameraConfig = from_mapping(CameraConfig, camera, "camera")
@@ -232,14 +265,25 @@ class Depth360Module(L.LightningModule):
         self.log_images_every_n_steps = log_images_every_n_steps
         if self.loss_cfg.blending and n_lenses == 1:
             self.loss_cfg.blending = False  # nothing to blend with a single camera
+        if pose_source == "reference" and self.loss_cfg.pose:
+            raise ValueError(
+                "loss.pose: J_pose trains f_pose, but model.pose_source=reference takes the pose from "
+                "the data; set loss.pose=false (or model.pose_source=net)"
+            )
 
         # Networks (monodepth2's structure; f_cam on the depth encoder's last features).
         self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights)
         self.depth_decoder = DepthDecoder(self.depth_encoder.num_ch_enc, scales=(0, 1, 2, 3))
+        if init_depth is not None:
+            self.depth_decoder.init_output(
+                float(depth_to_disp(torch.tensor(float(init_depth)), self.min_depth, self.max_depth))
+            )
         # Only the networks the objective trains (DDP rejects parameters without gradients): the
         # Alhashim et al. row, J_depth alone, has no pose network.
         self.pose_net = (
-            PoseNet(num_layers, pose_weights) if self.loss_cfg.image or self.loss_cfg.pose else None
+            PoseNet(num_layers, pose_weights)
+            if (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
+            else None
         )
         self.camera_head = (
             CameraHead.for_image_size(self.lens_size, self.camera_cfg.n_segments)
@@ -367,10 +411,20 @@ class Depth360Module(L.LightningModule):
         return features, self.depth_decoder(features)
 
     def depth_at_input_size(self, disp: torch.Tensor) -> torch.Tensor:
-        """Upsample a disparity to the lens size (monodepth2's multi-scale trick) and convert to depth."""
+        """Upsample a disparity to the lens size (monodepth2's multi-scale trick) and convert to the
+        network's depth (range or Z, ``depth_output``)."""
         if disp.shape[-2:] != self.lens_size:
             disp = F.interpolate(disp, self.lens_size, mode="bilinear", align_corners=False)
         return disp_to_depth(disp, self.min_depth, self.max_depth)[1]
+
+    def z_depth(self, depth: torch.Tensor, rays: torch.Tensor) -> torch.Tensor:
+        """The network's depth ``(B, 1, h, w)`` as Z-depth along rays ``(B, 3, h, w)`` scaled to Z = 1.
+
+        For ``depth_output=range``: Z = range / |ray| (the point is ``rays * Z`` either way).
+        """
+        if self.depth_output == "z":
+            return depth
+        return depth / torch.linalg.vector_norm(rays, dim=1, keepdim=True)
 
     def _pose_image(self, images: torch.Tensor) -> torch.Tensor:
         """``(B, L, 3, h, w)`` -> the pose net's view: lenses side by side, or the front lens."""
@@ -493,13 +547,16 @@ class Depth360Module(L.LightningModule):
             features[-1], b, batch.get("flipped"), intrinsics=batch.get("intrinsics")
         )
         n_src = sources.shape[1]
-        T_AB = torch.stack(
-            [
-                self.predict_pose(target_in, sources_in[:, s], batch["source_offsets"][:, s])
-                for s in range(n_src)
-            ],
-            1,
-        )
+        if self.pose_source == "reference":
+            T_AB = batch["T_ref"].to(target.dtype)
+        else:
+            T_AB = torch.stack(
+                [
+                    self.predict_pose(target_in, sources_in[:, s], batch["source_offsets"][:, s])
+                    for s in range(n_src)
+                ],
+                1,
+            )
         losses: dict[str, torch.Tensor] = {}
         zero = target.new_zeros(())
         j_bimg = j_lbl = j_fcl = j_sm = zero
@@ -520,51 +577,35 @@ class Depth360Module(L.LightningModule):
             extras["footprint"] = [m for _, m in foot]
         for scale in cfg.scales:
             depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
-            points = [rays[a] * depth[:, a] for a in range(n)]  # f_backproj, eq. (bproj)
+            z = [self.z_depth(depth[:, a], rays[a]) for a in range(n)]
+            points = [rays[a] * z[a] for a in range(n)]  # f_backproj, eq. (bproj)
             if cfg.image:
                 recon, valid = self.reconstructions(points, cameras, T_AB, sources, mask)
                 for a in range(n):
-                    errors = torch.cat(
-                        [
-                            photometric_error(
-                                recon[:, a, r],
-                                target[:, a],
-                                ssim_weight=cfg.ssim_weight,
-                                l1_weight=cfg.l1_weight,
-                            )
-                            for r in range(recon.shape[2])
-                        ],
-                        dim=1,
+                    loss_a, choice = blended_image_loss(
+                        recon[:, a],
+                        valid[:, a],
+                        target[:, a],
+                        in_view[a],
+                        identity_sources=sources[:, :, a] if cfg.automask else None,
+                        ssim_weight=cfg.ssim_weight,
+                        l1_weight=cfg.l1_weight,
                     )
-                    src_valid = valid[:, a, :, 0]
-                    if cfg.automask:
-                        identity = torch.cat(
-                            [
-                                photometric_error(
-                                    sources[:, s, a],
-                                    target[:, a],
-                                    ssim_weight=cfg.ssim_weight,
-                                    l1_weight=cfg.l1_weight,
-                                )
-                                for s in range(n_src)
-                            ],
-                            dim=1,
-                        )
-                        identity = identity + 1e-5 * torch.randn_like(identity)  # break ties as monodepth2
-                        errors = torch.cat([errors, identity], 1)
-                        src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
-                    loss_a, _, choice = min_reprojection_loss(errors, src_valid, in_view[a])
                     j_bimg = j_bimg + loss_a / len(cfg.scales)
                     if scale == 0:
                         extras.setdefault("recon", recon)
                         extras.setdefault("choice", []).append(choice)
             if cfg.lbl:
                 for a in range(n):
-                    q = points[a] if cfg.lbl_camera_grad else rays[a].detach() * depth[:, a]
+                    if cfg.lbl_camera_grad:
+                        q = points[a]
+                    else:
+                        r_a = rays[a].detach()
+                        q = r_a * self.z_depth(depth[:, a], r_a)
                     j_lbl = j_lbl + lower_boundary_loss(q, in_view[a], self.rig.h_cam) / len(cfg.scales)
             if use_fcl:
                 for a, (gt, gt_mask) in enumerate(foot):
-                    loss_a = footprint_consistency_loss(depth[:, a], gt, gt_mask & in_view[a])
+                    loss_a = footprint_consistency_loss(z[a], gt, gt_mask & in_view[a])  # D_bar is Z
                     j_fcl = j_fcl + loss_a / len(cfg.scales)
             if cfg.smooth:
                 disp_s = disps[scale]
@@ -579,15 +620,23 @@ class Depth360Module(L.LightningModule):
             losses["J_lbl"] = j_lbl
         if cfg.smooth:
             losses["J_sm"] = j_sm
-        if cfg.pose and "T_ref" in batch:
+        if cfg.pose and "T_ref" in batch and self.pose_source == "net":
             losses["J_pose"] = sum(pose_loss(T_AB[:, s], batch["T_ref"][:, s]) for s in range(n_src)) / n_src
         extras["T_AB"] = T_AB
         return losses, extras
 
     def sim_losses(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """J_depth on a batch of simulator pairs (summed over lenses, averaged over scales)."""
+        """J_depth on a batch of simulator pairs (summed over lenses, averaged over scales), on the
+        network's depth: GT range (from the simulator's true camera) or GT Z."""
         cfg = self.loss_cfg
-        image, gt, mask = batch["image"], batch["depth"], batch["mask"]
+        key = "range" if self.depth_output == "range" else "depth"
+        if key not in batch:
+            raise ValueError(
+                "batch.sim.range: J_depth with model.depth_output=range needs GT range, which the "
+                "simulator-pairs loader derives from the dataset's camera.json (missing here); add the "
+                "true camera or set model.depth_output=z"
+            )
+        image, gt, mask = batch["image"], batch[key], batch["mask"] & (batch[key] > 0)
         b, n = image.shape[:2]
         (image_in,) = self._augment(image)
         _, disps = self.predict_depth(image_in.flatten(0, 1))
@@ -655,7 +704,15 @@ class Depth360Module(L.LightningModule):
     def predict_eval(
         self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, list[CameraModel]]:
-        """Depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
+        """Z-depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
+        _, z, _, cameras = self.predict_eval_views(images, intrinsics)
+        return z, cameras
+
+    def predict_eval_views(
+        self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, list[CameraModel]]:
+        """Range, Z-depth and ``range / Z`` ``(B, L, 1, h, w)`` and the cameras of ``(B, L, 3, h, w)``
+        images: the network's depth (``depth_output``) seen through the predicted camera."""
         b, n = images.shape[:2]
         flat = images.flatten(0, 1)
         features, disps = self.predict_depth(flat)
@@ -664,9 +721,17 @@ class Depth360Module(L.LightningModule):
         if self.camera_cfg.model == "learned" and self.camera_cfg.flip_average_at_eval:
             features_flip = self.depth_encoder(torch.flip(flat, dims=[-1]))[-1]
         cameras = self.predict_cameras(features[-1], b, None, features_flip, intrinsics)
-        return depth, cameras
+        # |ray| with Z = 1 is range / Z (1 / cos of the ray angle)
+        per_z = torch.stack(
+            [torch.linalg.vector_norm(c.rays(*self.lens_size)[0], dim=1, keepdim=True) for c in cameras], 1
+        )
+        if self.depth_output == "range":
+            return depth, depth / per_z, per_z, cameras
+        return depth * per_z, depth, per_z, cameras
 
-    def _make_metrics(self, names: list[str], kinds: list[str] | None = None) -> nn.ModuleDict:
+    def _make_metrics(
+        self, names: list[str], kinds: list[str] | None = None, stage: str = "val"
+    ) -> nn.ModuleDict:
         """One metric group per evaluation set; ``kinds[i] == "pose"`` makes an ATE group."""
         e = self.eval_cfg
         metrics = nn.ModuleDict()
@@ -676,12 +741,12 @@ class Depth360Module(L.LightningModule):
                 group["ate"] = ATEMetric()
                 metrics[name] = group
                 continue
-            for ms in e.median_scaling:
-                tag = "ms" if ms else "raw"
-                group[tag] = DepthMetrics(median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth)
-                group[f"floor_{tag}"] = DepthMetrics(
-                    median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth
-                )
+            views = EVAL_VIEWS + (REFERENCE_VIEWS if e.reference_rows and stage == "test" else ())
+            for view in views:
+                for ms in e.median_scaling:
+                    group[f"{view}__{'ms' if ms else 'raw'}"] = DepthMetrics(
+                        median_scaling=ms, min_depth=e.min_depth, max_depth=e.max_depth
+                    )
             if self.camera_cfg.model in ("learned", "known"):
                 group["camera"] = MeanCamera(self.n_lenses, self.camera_cfg.n_segments)
             metrics[name] = group
@@ -698,7 +763,7 @@ class Depth360Module(L.LightningModule):
         dm = self.trainer.datamodule
         self._test_names = dm.test_names() if dm is not None else ["sim"]
         kinds = dm.test_kinds() if dm is not None and hasattr(dm, "test_kinds") else None
-        self.test_metrics = self._make_metrics(self._test_names, kinds)
+        self.test_metrics = self._make_metrics(self._test_names, kinds, "test")
         cams = dm.test_cameras() if dm is not None else [None] * len(self._test_names)
         self._test_lenses = [_lenses_from_camera_json(c, self.n_lenses) for c in cams]
 
@@ -727,23 +792,86 @@ class Depth360Module(L.LightningModule):
             group["ate"].update(self.snippet_positions(batch["snippet"]), local[..., :3, 3])
             return
         images = batch["image"] if "image" in batch else batch["target"]
-        depth, cameras = self.predict_eval(images, batch.get("intrinsics"))
-        gt, mask = batch["depth"], batch["mask"] & (batch["depth"] > 0)
+        pred_range, pred_z, pred_per_z, cameras = self.predict_eval_views(images, batch.get("intrinsics"))
+        gt_z, mask = batch["depth"], batch["mask"] & (batch["depth"] > 0)
         if "eval_mask" in batch:  # e.g. KITTI's Garg crop
             mask = mask & batch["eval_mask"]
-        if gt.shape[-2:] != depth.shape[-2:]:  # evaluate at the GT's resolution (KITTI: full size)
-            b, n = depth.shape[:2]
-            disp = 1.0 / depth.flatten(0, 1)
-            disp = F.interpolate(disp, gt.shape[-2:], mode="bilinear", align_corners=False)
-            depth = (1.0 / disp).view(b, n, 1, *gt.shape[-2:])
+        if gt_z.shape[-2:] != pred_z.shape[-2:]:  # evaluate at the GT's resolution (KITTI: full size)
+            b, n = pred_z.shape[:2]
+            size = gt_z.shape[-2:]
+
+            def up(x: torch.Tensor, inverse: bool) -> torch.Tensor:
+                x = x.flatten(0, 1)
+                x = 1.0 / x if inverse else x  # depth is resampled as disparity (monodepth2)
+                x = F.interpolate(x, size, mode="bilinear", align_corners=False)
+                return (1.0 / x if inverse else x).view(b, n, 1, *size)
+
+            pred_per_z = up(pred_per_z, False)
+            pred_z = up(pred_z, True)
+            pred_range = pred_z * pred_per_z
+        gt_range = batch.get("range")
         floor = batch.get("floor")
-        b = depth.shape[0]
-        for tag in [k for k in group if not k.startswith("floor") and k != "camera"]:
-            group[tag].update(depth.view(b, -1), gt.view(b, -1), mask.view(b, -1))
-            if floor is not None:
-                group[f"floor_{tag}"].update(depth.view(b, -1), gt.view(b, -1), (mask & floor).view(b, -1))
+        b = pred_z.shape[0]
+        views: dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}  # view -> pred, gt, mask
+        if gt_range is not None:
+            # The headline on fisheye data is range; Z is reported beside it near the axis only.
+            range_mask = mask & (gt_range > 0)
+            cos_gt = torch.where(range_mask, gt_z / gt_range.clamp_min(1e-12), torch.zeros_like(gt_z))
+            near_axis = range_mask & (cos_gt >= math.cos(math.radians(self.eval_cfg.z_max_angle_deg)))
+            views["main"] = (pred_range, gt_range, range_mask)
+            views["z80"] = (pred_z, gt_z, near_axis)
+            views["z"] = (pred_z, gt_z, mask)
+        else:
+            views["main"] = (pred_z, gt_z, mask)
+        if floor is not None:
+            pred, gt, m = views["main"]
+            views["floor"] = (pred, gt, m & floor)
+        if any(k.startswith("oracle") for k in group):
+            views.update(self._reference_views(gt_z, gt_range, mask))
+        for tag, metric in group.items():
+            view = tag.split("__")[0]
+            if view in views:
+                pred, gt, m = views[view]
+                metric.update(pred.reshape(b, -1), gt.reshape(b, -1), m.reshape(b, -1))
         if "camera" in group:
             group["camera"].update(cameras)
+
+    def _reference_views(
+        self, gt_z: torch.Tensor, gt_range: torch.Tensor | None, mask: torch.Tensor
+    ) -> dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
+        """The reference rows of every table, through the same metric path as the model's:
+
+        * ``oracle``: the GT in the network's output (``depth_output``), clamped to the network's
+          ``[min_depth, max_depth]``, seen through the true lens - what a perfect network can score;
+        * ``constant``: each image's median GT (network output) everywhere, through the true lens.
+
+        Each gives the ``main`` view (range where GT range exists, else Z) and ``z80``.
+        """
+        b = gt_z.shape[0]
+        if gt_range is not None:
+            valid = mask & (gt_range > 0)
+            cos_gt = torch.where(valid, gt_z / gt_range.clamp_min(1e-12), torch.zeros_like(gt_z))
+            near_axis = valid & (cos_gt >= math.cos(math.radians(self.eval_cfg.z_max_angle_deg)))
+        else:
+            valid, cos_gt, near_axis = mask, torch.ones_like(gt_z), None
+        native = gt_range if (self.depth_output == "range" and gt_range is not None) else gt_z
+        flat, flat_mask = native.reshape(b, -1), valid.reshape(b, -1)
+        median = masked_median(flat.double(), flat_mask).to(native.dtype).view(b, *[1] * (native.dim() - 1))
+        out = {}
+        for name, pred in (
+            ("oracle", native.clamp(self.min_depth, self.max_depth)),
+            ("constant", median.expand_as(native).clamp(self.min_depth, self.max_depth)),
+        ):
+            if native is gt_z:  # Z output: range = Z / cos
+                p_z, p_range = pred, pred / cos_gt.clamp_min(1e-12)
+            else:  # range output: Z = range * cos
+                p_range, p_z = pred, pred * cos_gt
+            if gt_range is not None:
+                out[name] = (p_range, gt_range, valid)
+                out[f"{name}_z80"] = (p_z, gt_z, near_axis)
+            else:
+                out[name] = (p_z, gt_z, valid)
+        return out
 
     def validation_step(self, batch: dict, batch_idx: int, dataloader_idx: int = 0) -> None:
         self._eval_step(batch, self.val_metrics[self._val_names[dataloader_idx]])
@@ -767,8 +895,9 @@ class Depth360Module(L.LightningModule):
                 if float(metric.count) == 0 and not torch.distributed.is_initialized():
                     continue
                 values = metric.compute()
-                prefix = f"{stage}/{name}/floor" if tag.startswith("floor") else f"{stage}/{name}"
-                suffix = "_ms" if tag.endswith("ms") else ""
+                view, kind = tag.split("__")
+                prefix = f"{stage}/{name}" + ("" if view == "main" else "/" + view.replace("_", "/"))
+                suffix = "_ms" if kind == "ms" else ""
                 for k, v in values.items():
                     out[f"{prefix}/{k}{suffix}"] = float(v)
                 metric.reset()

@@ -7,6 +7,7 @@ a multirun back into one table. The file is self-describing, so the table needs 
      "report": {"table": "I", "row": "-- wo J_lbl", "median_scaled": false, "eval_set": "sim", ...},
      "optimized_metric": "test/sim/abs_rel", "objective": 0.23,
      "table_metrics": {"abs_rel": 0.23, "sq_rel": ..., ...},   # the row's evaluation mode
+     "view_metrics": {"oracle": {...}, "constant": {...}, "z80": {...}, "z": {...}},  # same set, mode
      "wall_s": 812.4, "metrics": {every final metric}, "overrides": [...], "output_dir": "..."}
 
 ``report`` is the experiment's top-level ``report`` block (conf/experiment/README.md); without one the
@@ -45,10 +46,20 @@ def report_of(cfg: DictConfig | Mapping) -> dict[str, Any]:
     return report
 
 
-def table_metrics(results: Mapping[str, float], report: Mapping[str, Any]) -> dict[str, float]:
-    """The depth metrics of the row's evaluation set and mode: ``{"abs_rel": ..., ...}``."""
+#: Views besides the headline that the tables carry: the reference rows and the secondary Z metrics.
+TABLE_VIEWS = ("oracle", "constant", "z80", "z")
+
+
+def table_metrics(
+    results: Mapping[str, float], report: Mapping[str, Any], view: str | None = None
+) -> dict[str, float]:
+    """The depth metrics of the row's evaluation set and mode: ``{"abs_rel": ..., ...}``.
+
+    ``view``: None for the headline (range on fisheye sets), else one of :data:`TABLE_VIEWS`
+    (``oracle`` / ``constant``: the reference rows computed on the same set, same mode).
+    """
     suffix = "_ms" if report.get("median_scaled") else ""
-    prefix = f"test/{report.get('eval_set', 'sim')}/"
+    prefix = f"test/{report.get('eval_set', 'sim')}/" + (f"{view}/" if view else "")
     return {m: float(results[prefix + m + suffix]) for m in DEPTH_METRICS if prefix + m + suffix in results}
 
 
@@ -101,6 +112,10 @@ def build_record(cfg: DictConfig, results: Mapping[str, float]) -> dict[str, Any
         "optimized_metric": monitor,
         "objective": metrics.get(monitor) if monitor else None,
         "table_metrics": {k: _finite(v) for k, v in table_metrics(results, report).items()},
+        "view_metrics": {
+            view: {k: _finite(v) for k, v in table_metrics(results, report, view).items()}
+            for view in TABLE_VIEWS
+        },
         "wall_s": metrics.get("time/wall_s"),
         "metrics": metrics,
         "overrides": _overrides(),

@@ -46,6 +46,10 @@ class Depth360DataModule(L.LightningDataModule):
         flip_prob: horizontal-flip augmentation probability.
         on_error: ``raise`` or ``skip`` bad samples (skips are counted and reported).
         num_workers: DataLoader workers.
+        max_eval_samples: evaluate on at most this many evenly spaced samples of each set.
+        builtin_sequences: which built-in domain supplies the GS-style sequences: ``real`` (sensor
+            effects, reflective floor) or ``sim`` (clean shading; the preset must write them,
+            ``domains.sim.write_sequences``, as the ``ladder`` preset does).
     """
 
     def __init__(
@@ -64,6 +68,7 @@ class Depth360DataModule(L.LightningDataModule):
         on_error: str = "raise",
         num_workers: int = 2,
         max_eval_samples: int | None = None,
+        builtin_sequences: str = "real",
     ) -> None:
         super().__init__()
         unknown = set(train_sources) - {"real", "sim"}
@@ -81,6 +86,9 @@ class Depth360DataModule(L.LightningDataModule):
         self.n_g, self.m_r, self.flip_prob = n_g, m_r, flip_prob
         self.on_error, self.num_workers = on_error, num_workers
         self.max_eval_samples = max_eval_samples
+        if builtin_sequences not in ("real", "sim"):
+            raise ValueError(f"data.builtin_sequences: expected 'real' or 'sim', got {builtin_sequences!r}")
+        self.builtin_sequences = builtin_sequences
         self.train_sets: dict[str, Dataset] = {}
         self.val_sets: list[tuple[str, Dataset]] = []
         self.test_sets: list[tuple[str, Dataset]] = []
@@ -107,6 +115,14 @@ class Depth360DataModule(L.LightningDataModule):
         real, sim = self.real_root, self.sim_root
         if self.builtin is not None and (real is None or sim is None):
             paths = self._builtin_paths()
+            if real is None and self.builtin_sequences == "sim":
+                if paths.gs_sim_root is None:
+                    raise DataError(
+                        f"data.builtin_sequences=sim: the built-in preset {self.builtin.get('preset')!r} "
+                        "writes no sim-domain sequences; use data.builtin.preset=ladder (or a preset with "
+                        "domains.sim.write_sequences=true)"
+                    )
+                real = paths.gs_sim_root
             real = real or paths.gs_root
             sim = sim or paths.pairs_root
         return (Path(real) if real else None), (Path(sim) if sim else None)

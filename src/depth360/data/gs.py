@@ -33,7 +33,7 @@ from depth360.data.io import (
     read_split,
     read_velocities,
 )
-from depth360.data.transforms import lens_stack
+from depth360.data.transforms import lens_stack, range_per_z
 from depth360.geometry import CameraRig, integrate_trajectory, invert_se2, se2_to_matrix
 
 
@@ -124,6 +124,8 @@ class GSSequenceDataset(Dataset):
         self.camera = read_camera_json(self.root / "camera.json") or read_camera_json(
             self.sequences[0].root / "camera.json"
         )
+        # GT range (distance along the ray) where the true lens is known: the headline fisheye metric.
+        self.range_per_z = range_per_z(self.camera, self.image_size, self.N_LENSES)
 
     def _load_sequence(self, name: str, default_mask: np.ndarray | None) -> Sequence:
         seq_root = self.root / name
@@ -183,6 +185,8 @@ class GSSequenceDataset(Dataset):
             depth_path = depth_path.with_suffix(".npy")
         depth = read_depth(depth_path, self.image_size)
         out = {"depth": lens_stack(depth, self.N_LENSES, self.lens_size, "depth")}
+        if self.range_per_z is not None:
+            out["range"] = lens_stack(depth * self.range_per_z, self.N_LENSES, self.lens_size, "depth")
         floor_path = seq.root / "floor" / f"{stem}.png"
         if floor_path.is_file():
             out["floor"] = lens_stack(

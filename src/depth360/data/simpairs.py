@@ -19,15 +19,16 @@ from depth360.data.io import (
     read_mask,
     read_split,
 )
-from depth360.data.transforms import lens_stack
+from depth360.data.transforms import lens_stack, range_per_z
 
 
 class SimPairsDataset(Dataset):
     """RGB + GT Z-depth pairs of the environments of a split.
 
     Each item: ``image (L, 3, h, w)``, ``depth (L, 1, h, w)`` metres (0 = none), ``mask (L, 1, h, w)``
-    (M and GT present), ``floor (L, 1, h, w)`` bool (zeros if the dataset has no floor masks) and
-    ``flipped`` (horizontal-flip augmentation; the depth flips with the image).
+    (M and GT present), ``floor (L, 1, h, w)`` bool (zeros if the dataset has no floor masks),
+    ``flipped`` (horizontal-flip augmentation; the depth flips with the image) and, where the true
+    camera is known (``camera.json``), ``range (L, 1, h, w)``: GT distance along each pixel's ray.
     """
 
     N_LENSES = 2
@@ -85,6 +86,9 @@ class SimPairsDataset(Dataset):
         self.camera = read_camera_json(self.root / "camera.json") or read_camera_json(
             self.items[0][0].parent.parent / "camera.json"
         )
+        # GT range (distance along the ray) where the true lens is known: the target of J_depth for
+        # a range-predicting model and the headline fisheye metric.
+        self.range_per_z = range_per_z(self.camera, self.image_size, self.N_LENSES)
 
     def __len__(self) -> int:
         return len(self.items)
@@ -93,9 +97,8 @@ class SimPairsDataset(Dataset):
         rgb, depth_path, floor_path, mask = self.items[i]
         flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
         image = lens_stack(read_image(rgb, self.image_size), self.N_LENSES, self.lens_size, "image", flip)
-        depth = lens_stack(
-            read_depth(depth_path, self.image_size), self.N_LENSES, self.lens_size, "depth", flip
-        )
+        z = read_depth(depth_path, self.image_size)
+        depth = lens_stack(z, self.N_LENSES, self.lens_size, "depth", flip)
         m = lens_stack(mask, self.N_LENSES, self.lens_size, "mask", flip)
         if floor_path is not None:
             floor = lens_stack(
@@ -103,13 +106,16 @@ class SimPairsDataset(Dataset):
             )
         else:
             floor = torch.zeros_like(m)
-        return {
+        item = {
             "image": image,
             "depth": depth,
             "mask": m & (depth > 0),
             "floor": floor,
             "flipped": torch.tensor(flip),
         }
+        if self.range_per_z is not None:
+            item["range"] = lens_stack(z * self.range_per_z, self.N_LENSES, self.lens_size, "depth", flip)
+        return item
 
     def __getitem__(self, i: int) -> dict:
         return load_or_skip(self._load, i, len(self.items), self.skip, self.root)

@@ -58,3 +58,35 @@ def lens_stack(
     if flip:
         lenses = [x[:, ::-1] for x in lenses]
     return torch.stack([to_chw(x) for x in lenses])
+
+
+LENS_NAMES = ("front", "back")
+
+
+def range_per_z(camera: dict | None, image_size: tuple[int, int], n_lenses: int) -> np.ndarray | None:
+    """``range / Z`` (``1 / cos(theta)``) of every pixel of a stored side-by-side image, from the true
+    camera (a ``camera.json`` dict, docs/data_layout.md §4).
+
+    Range (distance along the ray) is the depth a fisheye evaluation reports: Z-depth tends to 0 at
+    the 90-degree rim, where relative errors on Z say nothing about the scene. GT range is the GT
+    Z-depth times this map at the pixel centres of the stored image.
+
+    Returns:
+        ``(H, L * W)`` float32, 0 where the true lens sees no point in front of it (theta >= 90 deg or
+        outside its circle); None without a camera (no range GT then).
+    """
+    if not camera or "lenses" not in camera:
+        return None
+    from depth360.cameras import Lens, pixel_grid
+
+    h, w = image_size[0], image_size[1] // n_lenses
+    names = LENS_NAMES[:n_lenses] if n_lenses == 2 else tuple(camera["lenses"])[:1]
+    grid = pixel_grid(h, w, dtype=torch.float64)
+    out = []
+    for name in names:
+        lens = Lens.from_dict(camera["lenses"][name]["lens"])
+        rays, valid = lens.unproject(grid)
+        cos = rays[..., 2]
+        factor = torch.where(valid & (cos > 1e-9), 1.0 / cos.clamp_min(1e-9), torch.zeros_like(cos))
+        out.append(factor.numpy().astype(np.float32))
+    return np.concatenate(out, axis=1)

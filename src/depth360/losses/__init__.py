@@ -5,13 +5,20 @@ One function per term; :mod:`depth360.module` combines them with the weights fro
 
 from depth360.losses.depth import alhashim_depth_loss
 from depth360.losses.floor import footprint_consistency_loss, lower_boundary_loss
-from depth360.losses.photometric import INVALID_ERROR, masked_mean, min_reprojection_loss, photometric_error
+from depth360.losses.photometric import (
+    INVALID_ERROR,
+    blended_image_loss,
+    masked_mean,
+    min_reprojection_loss,
+    photometric_error,
+)
 from depth360.losses.pose import pose_loss
 from depth360.losses.smoothness import smoothness_loss
 
 __all__ = [
     "INVALID_ERROR",
     "alhashim_depth_loss",
+    "blended_image_loss",
     "footprint_consistency_loss",
     "lower_boundary_loss",
     "masked_mean",

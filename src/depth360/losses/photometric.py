@@ -73,3 +73,53 @@ def min_reprojection_loss(
     best, choice = guarded.min(dim=1, keepdim=True)
     scored = mask & source_valid.any(dim=1, keepdim=True)
     return masked_mean(best, scored), best, choice
+
+
+def blended_image_loss(
+    recon: torch.Tensor,
+    valid: torch.Tensor,
+    target: torch.Tensor,
+    scored: torch.Tensor,
+    *,
+    identity_sources: torch.Tensor | None = None,
+    ssim_weight: float = 0.85,
+    l1_weight: float = 0.15,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """J_bimg of one target lens (eq. jbimg): the per-pixel min over its reconstructions, then the mean.
+
+    Args:
+        recon: ``(B, R, 3, H, W)`` reconstructions of the target lens (from B's front and back lens
+            with blending, the same lens without; every source frame).
+        valid: ``(B, R, 1, H, W)`` bool, the reconstruction sampled a valid source pixel.
+        target: ``(B, 3, H, W)`` the target lens image.
+        scored: ``(B, 1, H, W)`` bool, target pixels to score (mask M and the camera's view).
+        identity_sources: ``(B, S, 3, H, W)`` unwarped source images for monodepth2's auto-masking
+            (their errors join the min, so pixels that a static scene explains better are ignored);
+            None: no auto-masking.
+
+    Returns:
+        The loss (scalar) and the per-pixel choice ``(B, 1, H, W)`` (argmin over reconstructions, then
+        the identity entries).
+    """
+    check_shape("recon", recon, ("B", "R", 3, "H", "W"))
+    check_shape("valid", valid, (recon.shape[0], recon.shape[1], 1, recon.shape[3], recon.shape[4]))
+    errors = [
+        photometric_error(recon[:, r], target, ssim_weight=ssim_weight, l1_weight=l1_weight)
+        for r in range(recon.shape[1])
+    ]
+    src_valid = valid[:, :, 0]
+    if identity_sources is not None:
+        identity = torch.cat(
+            [
+                photometric_error(
+                    identity_sources[:, s], target, ssim_weight=ssim_weight, l1_weight=l1_weight
+                )
+                for s in range(identity_sources.shape[1])
+            ],
+            dim=1,
+        )
+        identity = identity + 1e-5 * torch.randn_like(identity)  # break ties as monodepth2
+        errors.append(identity)
+        src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
+    loss, _, choice = min_reprojection_loss(torch.cat(errors, 1), src_valid, scored)
+    return loss, choice

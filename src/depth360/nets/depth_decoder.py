@@ -79,6 +79,19 @@ class DepthDecoder(nn.Module):
                 outputs[i] = torch.sigmoid(self.dispconv[str(i)](x))
         return dict(sorted(outputs.items()))
 
+    def init_output(self, disp: float) -> None:
+        """Start every scale's output at the sigmoid value ``disp`` in (0, 1) (e.g. the disparity of
+        the domain's median depth, :func:`depth_to_disp`): the readout biases become its logit and
+        the readout weights are scaled down, so the first warps are at a plausible scale instead of
+        monodepth2's sigmoid mid-point (about twice ``min_depth``)."""
+        if not 0.0 < disp < 1.0:
+            raise ValueError(f"disp: expected a sigmoid output in (0, 1), got {disp}")
+        logit = float(torch.logit(torch.tensor(disp, dtype=torch.float64)))
+        with torch.no_grad():
+            for conv in self.dispconv.values():
+                conv.conv.weight.mul_(0.1)
+                conv.conv.bias.fill_(logit)
+
     def _check_features(self, features: object) -> None:
         expected = ", ".join(
             f"(B, {c}, H/{2 ** (i + 1)}, W/{2 ** (i + 1)})" for i, c in enumerate(self.num_ch_enc)

@@ -1,0 +1,57 @@
+"""Where is the true geometry the clear minimum of J_bimg? (docs/ladder.md, "The setting")
+
+    python scripts/jbimg_landscape.py [--root <GS-style sim sequences>] [--sizes 64 128] [--n-g 1 5]
+
+Evaluates J_bimg with the true lens and the reference pose on test-scene samples of the clean `sim`
+domain (the `ladder` preset's sequences, generated on first use) for GT depth, GT scaled by 0.5 and
+2, GT blurred (structure removed) and a constant, at each lens size, frame gap and auto-mask setting,
+and prints a markdown table with each variant's excess over GT.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from depth360.sim.landscape import VARIANTS, landscape, load_batch
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--root", default=None, help="GS-style sequences with depth and camera.json")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[64, 128])
+    ap.add_argument("--n-g", type=int, nargs="+", default=[1, 5])
+    ap.add_argument("--samples", type=int, default=16)
+    ap.add_argument("--automask", choices=["off", "on", "both"], default="both")
+    args = ap.parse_args()
+    torch.set_num_threads(2)
+    root = args.root
+    if root is None:
+        from depth360.sim import ensure_builtin
+
+        root = ensure_builtin("ladder").gs_sim_root
+    masks = {"off": [False], "on": [True], "both": [False, True]}[args.automask]
+    print("| lens px | N_g | auto-mask | " + " | ".join(VARIANTS) + " |")
+    print("|---" * (3 + len(VARIANTS)) + "|")
+    start = time.time()
+    for size in args.sizes:
+        for n_g in args.n_g:
+            batch, lenses = load_batch(root, args.split, size, n_g, args.samples)
+            for automask in masks:
+                vals = landscape(batch, lenses, automask=automask)
+                gt = vals["gt"]
+                cells = [f"{gt:.4f}"] + [
+                    f"{vals[k]:.4f} ({100 * (vals[k] / gt - 1):+.0f} %)" for k in VARIANTS[1:]
+                ]
+                print(
+                    f"| {size} | {n_g} | {'on' if automask else 'off'} | " + " | ".join(cells) + " |",
+                    flush=True,
+                )
+    print(f"\n{args.samples} samples of {root} ({args.split}), {time.time() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""Input | GT range | predicted range of checkpoints on held-out frames, coloured the same way.
+
+    python scripts/make_depth_figure.py --out docs/figures/ladder.png \
+        --run "a: oracle pose=runs/rung_a" --run "b: learned pose=runs/rung_b" ... \
+        [--frames sim:test_000:40 real:test_001:60]
+
+Each ``--run`` is ``label=<run dir or .ckpt>`` (a run dir uses its ``checkpoints/last.ckpt``). Each
+``--frames`` entry is ``<domain>:<sequence>:<frame index>`` of the built-in data: ``sim`` (the clean
+domain's sequences of the ``ladder`` preset) or ``real``. Every panel is log range (distance along the
+ray) on one colour scale per frame (the GT's 2nd-98th percentile), black outside the mask M; each
+prediction is shown median-scaled to the GT (as the † rows are evaluated) with its per-frame
+median-scaled range Abs-Rel in the title, and the constant prediction's beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from depth360.data import GSSequenceDataset
+from depth360.inference import load_model
+
+
+def _ckpt(path: str) -> Path:
+    p = Path(path)
+    return p if p.suffix == ".ckpt" else p / "checkpoints" / "last.ckpt"
+
+
+def _item(roots: dict[str, Path], spec: str, lens: int) -> tuple[str, dict]:
+    domain, seq, frame = spec.split(":")
+    ds = GSSequenceDataset(roots[domain], "test", (lens, lens), mode="eval")
+    names = [ds.sequences[s].name for s, _ in ds.index]
+    i = [k for k, n in enumerate(names) if n == seq][int(frame)]
+    return f"{domain} {seq} #{frame}", ds[i]
+
+
+def _spherical(x: torch.Tensor) -> np.ndarray:
+    """``(L, C, h, w)`` -> ``(h, L w, C)`` numpy."""
+    return torch.cat(list(x), dim=-1).permute(1, 2, 0).numpy()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--run", action="append", required=True, help="label=<run dir or checkpoint>")
+    ap.add_argument("--frames", nargs="+", default=["sim:test_000:40", "real:test_001:40"])
+    ap.add_argument("--lens", type=int, default=128)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args()
+    from depth360.sim import ensure_builtin
+
+    paths = ensure_builtin("ladder")
+    roots = {"sim": paths.gs_sim_root, "real": paths.gs_root}
+    runs = [(r.split("=", 1)[0], load_model(_ckpt(r.split("=", 1)[1]))) for r in args.run]
+    frames = [_item(roots, spec, args.lens) for spec in args.frames]
+    cols = 2 + len(runs)
+    fig, axes = plt.subplots(len(frames), cols, figsize=(3.2 * cols, 1.9 * len(frames)), squeeze=False)
+    for row, (title, item) in enumerate(frames):
+        gt, mask = item["range"][:, 0], item["mask"][:, 0] & (item["range"][:, 0] > 0)
+        vals = gt[mask].log()
+        lo, hi = float(vals.quantile(0.02)), float(vals.quantile(0.98))
+        const = float(gt[mask].median())
+        const_err = float(((const - gt[mask]).abs() / gt[mask]).mean())
+
+        def show(ax, rng, label):
+            img = np.where(_spherical(mask[:, None])[..., 0], _spherical(rng[:, None].log())[..., 0], np.nan)
+            ax.imshow(img, cmap="turbo", vmin=lo, vmax=hi, interpolation="nearest")
+            ax.set_title(label, fontsize=7)
+
+        axes[row, 0].imshow(_spherical(item["target"]))
+        axes[row, 0].set_title(f"input ({title})", fontsize=7)
+        show(axes[row, 1], gt, f"GT range (constant: Abs-Rel {const_err:.2f})")
+        for k, (label, model) in enumerate(runs):
+            size = model.lens_size
+            image = torch.nn.functional.interpolate(item["target"], size, mode="area")
+            with torch.no_grad():
+                rng = model.predict_eval_views(image[None])[0][0, :, 0]
+            rng = torch.nn.functional.interpolate(rng[:, None], gt.shape[-2:], mode="nearest")[:, 0]
+            rng = rng * (gt[mask].median() / rng[mask].median())
+            err = float(((rng[mask] - gt[mask]).abs() / gt[mask]).mean())
+            show(axes[row, 2 + k], rng, f"{label} (Abs-Rel {err:.2f})")
+    for ax in axes.flat:
+        ax.axis("off")
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""The self-supervision ladder's mechanism (docs/ladder.md), on tiny clean simulator sequences.
+
+* In the ladder's setting (N_g = 5, auto-masking), J_bimg with the true lens and the reference pose
+  is lowest at the GT geometry: scaled, blurred and constant depths all cost more.
+* Rung a's training (depth only: J_bimg + J_sm, true lens, reference pose) lowers J_bimg towards its
+  value at GT and yields depth that beats a constant prediction on held-out frames.
+"""
+
+from __future__ import annotations
+
+import pytest
+from helpers import TINY, clean_sim_sequences, run_train
+
+from depth360.sim.landscape import VARIANTS, landscape, load_batch
+
+SIZE = 64
+
+#: The tiny preset with the clean domain's sequences written (what the ladder preset adds).
+TINY_SEQUENCES = [
+    *TINY,
+    "+data.builtin.domains={sim:{write_sequences:true,frames:40,stride:1}}",
+    "+data.builtin.kitti={enabled:false}",
+]
+
+
+@pytest.fixture(scope="module")
+def sequences_root(tmp_path_factory):
+    train, _, _ = clean_sim_sequences(tmp_path_factory.mktemp("ladder"), SIZE, frames=40)
+    return train.root
+
+
+def test_gt_is_the_clear_minimum_of_j_bimg(sequences_root):
+    batch, lenses = load_batch(sequences_root, "train", SIZE, n_g=5, samples=12)
+    vals = landscape(batch, lenses, automask=True)
+    print("J_bimg landscape:", {k: round(v, 4) for k, v in vals.items()})
+    for variant in VARIANTS[1:]:
+        assert vals[variant] > 1.03 * vals["gt"], variant
+    assert vals["constant"] > 1.15 * vals["gt"]
+
+
+def test_rung_a_learns_depth_from_j_bimg_alone(sim_cache, tmp_path):
+    """Rung a on the tiny set: J_bimg falls towards its GT-geometry value, depth beats the constant."""
+    overrides = [
+        "+experiment=selfsup_oracle_pose",
+        *TINY_SEQUENCES,
+        "data.batch_size_real=4",
+        "data.lens_size=[64,64]",
+        "test_ckpt=last",
+        "trainer.max_steps=150",
+        "trainer.val_check_interval=1.0",
+        "trainer.check_val_every_n_epoch=1",
+        "trainer.log_every_n_steps=5",
+        "model.optim.lr=3e-4",
+    ]
+    results = run_train(overrides, tmp_path / "rung_a", sim_cache)
+    import csv
+
+    rows = list(csv.DictReader(open(next((tmp_path / "rung_a").rglob("metrics.csv")))))
+    j = [float(r["train/J_bimg"]) for r in rows if r.get("train/J_bimg")]
+    first, last = sum(j[:3]) / 3, sum(j[-3:]) / 3
+    assert last < 0.85 * first
+    r = results
+    assert r["test/real/abs_rel_ms"] < r["test/real/constant/abs_rel_ms"]
+
+
+#: Each rung: what it trains and whether it is evaluated median-scaled.
+RUNGS = {
+    "selfsup_oracle_pose": ({"J_bimg", "J_sm"}, True),
+    "selfsup_learned_pose": ({"J_bimg", "J_sm", "J_pose"}, False),
+    "selfsup_real_domain": ({"J_bimg", "J_sm", "J_pose", "J_fcl", "J_lbl"}, False),
+    "selfsup_real_domain_wo_jfloor": ({"J_bimg", "J_sm", "J_pose"}, False),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RUNGS))
+def test_rung_runs_by_name(name, sim_cache, tmp_path):
+    from helpers import compose_train
+
+    terms, ms = RUNGS[name]
+    cfg = compose_train([f"+experiment={name}"], tmp_path)
+    assert cfg.report.table == "ladder" and cfg.report.median_scaled is ms
+    assert cfg.data.lens_size == [128, 128] and cfg.data.n_g == 5 and cfg.loss.automask
+    assert cfg.camera.model == "known" and "sim" not in cfg.data.train_sources  # no simulator GT
+    overrides = [
+        f"+experiment={name}",
+        *TINY_SEQUENCES,
+        "data.eval_batch_size=2",
+        "trainer.fast_dev_run=true",
+    ]
+    results = run_train(overrides, tmp_path, sim_cache)
+    assert {k.split("/", 1)[1] for k in results if k.startswith("train/J_")} == terms
+    assert results["test/real/oracle/abs_rel"] <= 0.01
