@@ -11,6 +11,7 @@ and prints a markdown table with each variant's excess over GT.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import torch
@@ -26,13 +27,14 @@ def main() -> None:
     ap.add_argument("--n-g", type=int, nargs="+", default=[1, 5])
     ap.add_argument("--samples", type=int, default=16)
     ap.add_argument("--automask", choices=["off", "on", "both"], default="both")
+    ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     args = ap.parse_args()
     torch.set_num_threads(2)
     root = args.root
     if root is None:
         from depth360.sim import ensure_builtin
 
-        root = ensure_builtin("ladder").gs_sim_root
+        root = ensure_builtin("ladder", cache_dir=args.cache_dir).gs_sim_root
     masks = {"off": [False], "on": [True], "both": [False, True]}[args.automask]
     print("| lens px | N_g | auto-mask | " + " | ".join(VARIANTS) + " |")
     print("|---" * (3 + len(VARIANTS)) + "|")

@@ -15,6 +15,7 @@ median-scaled range Abs-Rel in the title, and the constant prediction's beside i
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 import matplotlib
@@ -52,10 +53,11 @@ def main() -> None:
     ap.add_argument("--frames", nargs="+", default=["sim:test_000:40", "real:test_001:40"])
     ap.add_argument("--lens", type=int, default=128)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     args = ap.parse_args()
     from depth360.sim import ensure_builtin
 
-    paths = ensure_builtin("ladder")
+    paths = ensure_builtin("ladder", cache_dir=args.cache_dir)
     roots = {"sim": paths.gs_sim_root, "real": paths.gs_root}
     runs = [(r.split("=", 1)[0], load_model(_ckpt(r.split("=", 1)[1]))) for r in args.run]
     frames = [_item(roots, spec, args.lens) for spec in args.frames]
