@@ -174,7 +174,7 @@ def step(sim_cache, tmp_path_factory):
     dm = hydra.utils.instantiate(cfg.data, _convert_="all")
     dm.setup("fit")
     model = hydra.utils.instantiate(cfg.model, _convert_="all")
-    batch = {"real": next(iter(dm.train_dataloader()["real"]))}
+    batch = {"real": next(iter(dm.train_dataloader()))["real"]}
     with torch.no_grad():
         _, extras = model.real_losses(batch["real"])
     return model, batch, extras

@@ -35,7 +35,7 @@ def test_image_folders_and_videos(tmp_path):
     dm = FolderDataModule(str(root), cache_dir=str(cache), lens_size=LENS, batch_size=2, num_workers=0)
     dm.prepare_data()
     dm.setup("fit")
-    batch = next(iter(dm.train_dataloader()["real"]))
+    batch = next(iter(dm.train_dataloader()))["real"]
     assert batch["target"].shape == (2, 1, 3, *LENS) and batch["mask"].all() and "intrinsics" not in batch
     assert natural_key("frame10.png") > natural_key("frame2.png")
 

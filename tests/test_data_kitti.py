@@ -143,7 +143,7 @@ def test_simulator_kitti_export_goes_through_the_loaders(sim_cache):
         num_workers=0,
     )
     dm.setup()
-    batch = next(iter(dm.train_dataloader()["real"]))
+    batch = next(iter(dm.train_dataloader()))["real"]
     assert batch["target"].shape == (2, 1, 3, *LENS) and batch["sources"].shape == (2, 2, 1, 3, *LENS)
     test = next(iter(dm.test_dataloader()[0]))
     h, w = test["depth"].shape[-2:]
@@ -186,7 +186,7 @@ def test_training_batch_contract_and_sources(kitti):
     dm.setup("fit")
     ds = dm.train_set
     assert len(ds) == 2 * 2 * (N_FRAMES - 2)  # 2 drives x 2 sides x targets with both neighbours
-    batch = next(iter(dm.train_dataloader()["real"]))
+    batch = next(iter(dm.train_dataloader()))["real"]
     assert batch["target"].shape == (2, 1, 3, *LENS) and batch["target"].dtype == torch.float32
     assert batch["sources"].shape == (2, 2, 1, 3, *LENS)
     assert (

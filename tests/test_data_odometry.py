@@ -51,7 +51,7 @@ def test_training_items(odom):
     dm.setup("fit")
     assert len(dm.train_set) == 2 * (ODOM_FRAMES - 2)
     assert dm.val_dataloader() == []  # no depth GT: no validation
-    batch = next(iter(dm.train_dataloader()["real"]))
+    batch = next(iter(dm.train_dataloader()))["real"]
     assert batch["target"].shape == (2, 1, 3, *LENS) and batch["sources"].shape == (2, 2, 1, 3, *LENS)
     assert batch["source_offsets"].tolist() == [[-1, 1]] * 2 and batch["mask"].all()
     sample = dm.train_set.samples[0]

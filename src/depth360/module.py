@@ -18,6 +18,7 @@ Every ablation of Table I is a config: switches in :class:`LossConfig`, the came
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -50,6 +51,7 @@ from depth360.losses import (
 from depth360.metrics import ATEMetric, DepthMetrics, MeanCamera, camera_errors
 from depth360.nets import CameraHead, DepthDecoder, PoseNet, ResnetEncoder, disp_to_depth
 from depth360.utils.checks import check_finite
+from depth360.utils.rng import seeded_rng
 
 
 # ---------------------------------------------------------------------------------------- configs
@@ -623,6 +625,20 @@ class Depth360Module(L.LightningModule):
         return sum(weights[k] * v for k, v in losses.items())
 
     def training_step(self, batch: dict[str, dict[str, torch.Tensor]], batch_idx: int) -> torch.Tensor:
+        # The step's random draws (colour augmentation, tie-breaking noise) come from generators seeded
+        # by (seed, rank, step, batch): a run resumed from a checkpoint draws what the uninterrupted
+        # run drew, whatever consumed the global RNG in between (README, "Checkpoints").
+        seed = int(os.environ.get("PL_GLOBAL_SEED", 0))
+        with seeded_rng(self.device, seed, self.global_rank, self.global_step, batch_idx):
+            return self._training_step(batch, batch_idx)
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint["depth360_skipped_samples"] = self._skipped
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        self._skipped = int(checkpoint.get("depth360_skipped_samples", 0))
+
+    def _training_step(self, batch: dict[str, dict[str, torch.Tensor]], batch_idx: int) -> torch.Tensor:
         validate_batch(batch)
         cfg = self.loss_cfg
         losses: dict[str, torch.Tensor] = {}

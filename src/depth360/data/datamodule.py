@@ -24,13 +24,14 @@ from torch.utils.data import DataLoader, Dataset
 
 from depth360.data.distributed import eval_sampler
 from depth360.data.gs import GSSequenceDataset
-from depth360.data.io import DataError
+from depth360.data.io import DataError, report_skipped
+from depth360.data.resumable import ResumableTrainData
 from depth360.data.simpairs import SimPairsDataset
 
 log = logging.getLogger(__name__)
 
 
-class Depth360DataModule(L.LightningDataModule):
+class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
     """GS-style sequences (``real``) and simulator pairs (``sim``).
 
     Args:
@@ -143,6 +144,22 @@ class Depth360DataModule(L.LightningDataModule):
                 self.test_sets.append(("sim", SimPairsDataset(sim, "test", **common)))
             if real is not None and _has_eval_depth(real):
                 self.test_sets.append(("real", GSSequenceDataset(real, "test", mode="eval", **common)))
+        report_skipped(self.skipped(), f"data (stage {getattr(stage, 'value', stage) or 'all'})")
+
+    def dataset_rig(self):
+        """``(where, CameraRig)`` of the GS-style data (``dataset.yaml``'s ``rig``), or None."""
+        sets = list(self.train_sets.values()) + [d for _, d in self.val_sets + self.test_sets]
+        for d in sets:
+            if isinstance(d, GSSequenceDataset):
+                return f"{d.root / 'dataset.yaml'}", d.rig
+        return None
+
+    def set_rig(self, rig) -> None:
+        """Use ``rig`` for the velocity poses of every GS-style set (``rig_mismatch=warn``)."""
+        sets = list(self.train_sets.values()) + [d for _, d in self.val_sets + self.test_sets]
+        for d in sets:
+            if isinstance(d, GSSequenceDataset):
+                d.rig = rig
 
     def skipped(self) -> list[str]:
         """Bad frames dropped at setup (``on_error=skip``)."""
@@ -184,9 +201,11 @@ class Depth360DataModule(L.LightningDataModule):
         step = len(dataset) / self.max_eval_samples
         return Subset(dataset, [int(i * step) for i in range(self.max_eval_samples)])
 
-    def train_dataloader(self) -> dict[str, DataLoader]:
+    def train_dataloader(self) -> DataLoader:
+        """One resumable loader of ``{"real": batch, "sim": batch}`` (depth360.data.resumable)."""
         sizes = {"real": self.batch_size_real, "sim": self.batch_size_sim}
-        return {k: self._loader(d, sizes[k], True) for k, d in self.train_sets.items()}
+        where = {k: f"{getattr(d, 'root', k)} (split 'train')" for k, d in self.train_sets.items()}
+        return self.resumable_loader(self.train_sets, sizes, where, self.num_workers)
 
     def val_dataloader(self) -> list[DataLoader]:
         return [self._loader(self._eval_subset(d), self.eval_batch_size, False) for _, d in self.val_sets]

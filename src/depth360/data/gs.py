@@ -23,8 +23,11 @@ from torch.utils.data import Dataset
 from depth360.data.io import (
     DataError,
     VelocityTable,
+    depth_problem,
+    image_problem,
     list_frames,
     load_or_skip,
+    problems_error,
     read_camera_json,
     read_dataset_header,
     read_depth,
@@ -32,7 +35,9 @@ from depth360.data.io import (
     read_mask,
     read_split,
     read_velocities,
+    split_message,
 )
+from depth360.data.resumable import sample_key
 from depth360.data.transforms import lens_stack
 from depth360.geometry import CameraRig, integrate_trajectory, invert_se2, se2_to_matrix
 
@@ -45,6 +50,7 @@ class Sequence:
     velocities: VelocityTable
     mask: np.ndarray  # (H, W) bool for the stored size
     usable: np.ndarray  # (N,) bool frames that can be a target
+    bad: np.ndarray | None = None  # (N,) bool frames whose files failed verification (skip mode)
 
 
 def _step_poses(table: VelocityTable, start: int, stop: int) -> torch.Tensor:
@@ -57,6 +63,33 @@ def _step_poses(table: VelocityTable, start: int, stop: int) -> torch.Tensor:
     dt = torch.from_numpy(np.diff(table.time[lo : hi + 1])).unsqueeze(0)
     end = integrate_trajectory(v, w, dt)[0, -1]
     return end if stop > start else invert_se2(end)
+
+
+def header_rig(root: Path, header: dict) -> CameraRig:
+    """The camera rig of a ``dataset.yaml`` (field ``rig``; the simulator's rig where absent)."""
+    rig_cfg = header.get("rig") or {}
+    where = Path(root) / "dataset.yaml"
+    if not isinstance(rig_cfg, dict):
+        raise DataError(
+            f"{where}: field 'rig' must be a mapping {{h_cam, l_cam, back_offset}}, got {rig_cfg!r}"
+        )
+    values = {}
+    for key, default in (("h_cam", 0.57), ("l_cam", 0.12)):
+        try:
+            values[key] = float(rig_cfg.get(key, default))
+        except (TypeError, ValueError):
+            raise DataError(
+                f"{where}: field 'rig.{key}' must be a number (metres), got {rig_cfg[key]!r}"
+            ) from None
+    back = rig_cfg.get("back_offset", (0.0, 0.0, 0.0))
+    try:
+        back = tuple(float(x) for x in back)
+        assert len(back) == 3
+    except (TypeError, ValueError, AssertionError):
+        raise DataError(
+            f"{where}: field 'rig.back_offset' must be 3 numbers (metres), got {back!r}"
+        ) from None
+    return CameraRig(h_cam=values["h_cam"], l_cam=values["l_cam"], back_offset=back)
 
 
 class GSSequenceDataset(Dataset):
@@ -105,18 +138,26 @@ class GSSequenceDataset(Dataset):
         self.lens_size = (int(lens_size[0]), int(lens_size[1]))
         self.mode, self.n_g, self.m_r, self.flip_prob = mode, n_g, m_r, flip_prob
         self.skip = on_error == "skip"
-        rig_cfg = self.header.get("rig") or {}
-        self.rig = rig or CameraRig(
-            h_cam=float(rig_cfg.get("h_cam", 0.57)),
-            l_cam=float(rig_cfg.get("l_cam", 0.12)),
-            back_offset=tuple(rig_cfg.get("back_offset", (0.0, 0.0, 0.0))),
-        )
+        self.rig = rig or header_rig(self.root, self.header)
         self.skipped: list[str] = []
         root_mask = self.root / "mask.png"
         default_mask = read_mask(root_mask, self.image_size) if root_mask.is_file() else None
         self.sequences: list[Sequence] = []
+        # Every file this split reads is verified here, and every problem is reported at once.
+        problems: list[tuple[object, str]] = []  # fatal: sequences that cannot be read
+        frame_problems: list[tuple[object, str]] = []  # fatal unless skip mode drops the frames
         for name in read_split(self.root, split):
-            self.sequences.append(self._load_sequence(name, default_mask))
+            try:
+                seq = self._load_sequence(name, default_mask)
+            except DataError as exc:
+                problems.append(split_message(exc))
+                continue
+            frame_problems += self._verify(seq)
+            self.sequences.append(seq)
+        if not self.skip:
+            problems += frame_problems
+        if problems:
+            raise problems_error(f"{self.root} (split '{split}')", problems)
         self.index = [(s, int(i)) for s, seq in enumerate(self.sequences) for i in np.flatnonzero(seq.usable)]
         if not self.index:
             raise DataError(f"{self.root}: split '{split}' has no usable frames")
@@ -145,8 +186,9 @@ class GSSequenceDataset(Dataset):
             mask = default_mask
         else:
             raise DataError(f"{mask_path}: missing mask (and no mask.png at the dataset root {self.root})")
-        for f in table.bad_rows:
-            self.skipped.append(f"{seq_root / 'velocities.csv'}: frame {f}")
+        reasons = table.bad_reasons or tuple(f"invalid row for frame {f}" for f in table.bad_rows)
+        for why in reasons:
+            self.skipped.append(f"{seq_root / 'velocities.csv'}: {why}")
         if self.mode == "eval":
             depth_dir = seq_root / "depth"
             if not depth_dir.is_dir():
@@ -163,6 +205,40 @@ class GSSequenceDataset(Dataset):
                     if k and 0 <= pos + k < len(frames)
                 )
         return Sequence(name, seq_root, frames, table, mask, usable)
+
+    def _verify(self, seq: Sequence) -> list[tuple[object, str]]:
+        """Check every file of ``seq`` this dataset reads (images; GT depth and floor in eval mode).
+
+        Without decoding: existence, signature, truncation and size (:func:`image_problem`). In skip
+        mode a bad frame stops being a target or a source and is listed in ``skipped``.
+        """
+        problems: list[tuple[object, str]] = []
+        bad = np.zeros(len(seq.frames), dtype=bool)
+        for pos, frame in enumerate(seq.frames):
+            why = image_problem(frame, self.image_size)
+            if why is None and self.mode == "eval":
+                depth = seq.root / "depth" / f"{frame.stem}.png"
+                if not depth.is_file() and depth.with_suffix(".npy").is_file():
+                    depth = depth.with_suffix(".npy")
+                why = depth_problem(depth, self.image_size)
+                frame_of = depth
+                floor = seq.root / "floor" / f"{frame.stem}.png"
+                if why is None and floor.is_file():
+                    why, frame_of = image_problem(floor, self.image_size, "floor mask"), floor
+            else:
+                frame_of = frame
+            if why is not None:
+                bad[pos] = True
+                problems.append((frame_of, why))
+                if self.skip:
+                    self.skipped.append(f"{frame_of}: {why}")
+        if self.skip and bad.any():
+            seq.bad = bad
+            seq.usable &= ~bad
+            if self.mode == "train":  # a target also needs a usable source
+                for pos in np.flatnonzero(seq.usable):
+                    seq.usable[pos] = bool(self._sources(seq, int(pos)))
+        return problems
 
     def __len__(self) -> int:
         return len(self.index)
@@ -195,21 +271,21 @@ class GSSequenceDataset(Dataset):
     def _sources(self, seq: Sequence, pos: int) -> list[int]:
         n = len(seq.frames)
         cands = [pos + k for k in range(-self.n_g, self.n_g + 1) if k and 0 <= pos + k < n]
-        return [c for c in cands if self._steps_ok(seq, pos, c)]
+        return [c for c in cands if self._steps_ok(seq, pos, c) and (seq.bad is None or not seq.bad[c])]
 
     @staticmethod
     def _steps_ok(seq: Sequence, a: int, b: int) -> bool:
         lo, hi = min(a, b), max(a, b)
         return bool(np.isfinite(seq.velocities.time[lo : hi + 1]).all())
 
-    def _train_item(self, seq: Sequence, pos: int) -> dict:
-        flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
+    def _train_item(self, seq: Sequence, pos: int, gen: torch.Generator | None = None) -> dict:
+        flip = self.flip_prob > 0 and bool(torch.rand((), generator=gen) < self.flip_prob)
         cands = self._sources(seq, pos)
         if not cands:
             raise DataError(
                 f"{seq.root}: frame {seq.frames[pos].stem} has no source frame within +-{self.n_g}"
             )
-        src = cands[int(torch.randint(len(cands), ()))]
+        src = cands[int(torch.randint(len(cands), (), generator=gen))]
         table = seq.velocities
         if flip:
             table = VelocityTable(table.frame, table.time, table.v, -table.omega, table.bad_rows)
@@ -233,16 +309,19 @@ class GSSequenceDataset(Dataset):
             "flipped": torch.tensor(flip),
         }
 
-    def _load(self, i: int) -> dict:
+    def _load(self, i: int, gen: torch.Generator | None = None) -> dict:
         s, pos = self.index[i]
         seq = self.sequences[s]
         if self.mode == "train":
-            return self._train_item(seq, pos)
+            return self._train_item(seq, pos, gen)
         return {
             "target": self._image(seq, pos, False),
             "mask": self._mask(seq, False),
             **self._eval_extras(seq, pos),
         }
 
-    def __getitem__(self, i: int) -> dict:
-        return load_or_skip(self._load, i, len(self.index), self.skip, self.root)
+    def __getitem__(self, key: int | tuple[int, int]) -> dict:
+        # ``(i, seed)``: the source and flip are drawn from a generator seeded with ``seed``
+        # (resumable training, depth360.data.resumable); a plain ``i`` draws from the global RNG.
+        i, gen = sample_key(key)
+        return load_or_skip(lambda j: self._load(j, gen), i, len(self.index), self.skip, self.root)

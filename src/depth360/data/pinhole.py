@@ -34,7 +34,16 @@ from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, Sequent
 
 from depth360.cameras import Lens, normalised_to_pixel_K
 from depth360.data.distributed import eval_sampler
-from depth360.data.io import DataError, load_or_skip, read_image
+from depth360.data.io import (
+    DataError,
+    image_header_size,
+    image_problem,
+    load_or_skip,
+    problems_error,
+    read_image,
+    report_skipped,
+)
+from depth360.data.resumable import ResumableTrainData, sample_key
 from depth360.data.transforms import resize_image, resize_mask
 
 #: ``(top, left, height, width)`` of a window of a stored image, in pixels.
@@ -191,11 +200,52 @@ class SingleCameraSequenceDataset(Dataset):
             missing = [s.where or str(s.target) for s in samples if s.intrinsics is None]
             if missing:
                 raise DataError(f"{name}: intrinsics unknown for {len(missing)} samples, e.g. {missing[0]}")
-        self.samples = list(samples)
         self.lens_size = (int(lens_size[0]), int(lens_size[1]))
         self.fit, self.flip_prob, self.skip = fit, float(flip_prob), on_error == "skip"
         self.with_intrinsics, self.name = with_intrinsics, name
         self.skipped: list[str] = []
+        self.samples = self._verify(list(samples))
+        if not self.samples:
+            raise DataError(f"{name or 'dataset'}: no training samples left after dropping bad ones")
+
+    def _verify(self, samples: list[SequenceSample]) -> list[SequenceSample]:
+        """Check every frame the samples read (existence, signature, truncation, size) at setup.
+
+        Without decoding (:func:`depth360.data.io.image_problem`); each file once. Every problem is
+        reported in one error, or with ``on_error=skip`` the samples reading a bad file are dropped
+        and listed in ``skipped``.
+        """
+        verdicts: dict[tuple[Path, tuple[int, int] | None], str | None] = {}
+
+        def problem(path: Path, size: tuple[int, int] | None) -> str | None:
+            key = (path, size)
+            if key not in verdicts:
+                verdicts[key] = image_problem(path, size)
+            return verdicts[key]
+
+        kept, problems = [], []
+        for sample in samples:
+            bad = None
+            target_problem = problem(sample.target, sample.size)
+            if target_problem is not None:
+                bad = (sample.target, target_problem)
+            else:
+                size = sample.size or image_header_size(sample.target)
+                for src in sample.sources:
+                    why = problem(src, size)
+                    if why is not None:
+                        bad = (src, why)
+                        break
+            if bad is None:
+                kept.append(sample)
+                continue
+            where = f" (listed in {sample.where})" if sample.where else ""
+            problems.append((bad[0], f"{bad[1]}{where}"))
+            if self.skip:
+                self.skipped.append(f"{bad[0]}: {bad[1]}{where}")
+        if problems and not self.skip:
+            raise problems_error(self.name or "dataset", problems)
+        return kept
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -203,7 +253,7 @@ class SingleCameraSequenceDataset(Dataset):
     def fit_for(self, sample: SequenceSample, stored_size: tuple[int, int]) -> ImageFit:
         return ImageFit.make(stored_size, self.lens_size, self.fit, sample.window)
 
-    def _load(self, sample: SequenceSample) -> dict[str, torch.Tensor]:
+    def _load(self, sample: SequenceSample, gen: torch.Generator | None = None) -> dict[str, torch.Tensor]:
         target = read_sized(sample.target, sample.size, sample.where)
         fit = self.fit_for(sample, target.shape[:2])
         # Sources must match the target's stored size: one fit (and one camera) per sample.
@@ -218,7 +268,7 @@ class SingleCameraSequenceDataset(Dataset):
             mask = fit.mask(sample.mask)
         else:
             mask = np.ones(self.lens_size, dtype=bool)
-        flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
+        flip = self.flip_prob > 0 and bool(torch.rand((), generator=gen) < self.flip_prob)
         if flip:
             images = [x[:, ::-1] for x in images]
             mask = mask[:, ::-1]
@@ -234,8 +284,11 @@ class SingleCameraSequenceDataset(Dataset):
             item["intrinsics"] = torch.tensor([fit.intrinsics(sample.intrinsics)], dtype=torch.float32)
         return item
 
-    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        return load_or_skip(lambda j: self._load(self.samples[j]), i, len(self.samples), self.skip, self.name)
+    def __getitem__(self, key: int | tuple[int, int]) -> dict[str, torch.Tensor]:
+        i, gen = sample_key(key)  # (i, seed): the flip from a seeded generator (resumable training)
+        return load_or_skip(
+            lambda j: self._load(self.samples[j], gen), i, len(self.samples), self.skip, self.name
+        )
 
 
 # ----------------------------------------------------------------------------------- batching
@@ -304,7 +357,7 @@ class EvalSet:
     camera: dict | None = None
 
 
-class SingleCameraDataModule(L.LightningDataModule):
+class SingleCameraDataModule(ResumableTrainData, L.LightningDataModule):
     """The Lightning interface shared by the single-camera data modules.
 
     Subclasses build their datasets in :meth:`build_train`, :meth:`build_val` and :meth:`build_test`;
@@ -367,6 +420,7 @@ class SingleCameraDataModule(L.LightningDataModule):
             self.val_sets = self.build_val()
         if stage in (None, "test"):
             self.test_sets = self.build_test()
+        report_skipped(self.skipped(), f"data (stage {getattr(stage, 'value', stage) or 'all'})")
 
     def val_names(self) -> list[str]:
         return [s.name for s in self.val_sets]
@@ -387,22 +441,18 @@ class SingleCameraDataModule(L.LightningDataModule):
         sets = [self.train_set] + [s.dataset for s in self.val_sets + self.test_sets]
         return [x for d in sets if d is not None for x in getattr(d, "skipped", [])]
 
-    def train_dataloader(self) -> dict[str, DataLoader]:
+    def train_dataloader(self) -> DataLoader:
+        """One resumable loader of ``{"real": batch}`` (depth360.data.resumable)."""
         if self.train_set is None:
             raise RuntimeError("train_dataloader: call setup('fit') first")
-        if len(self.train_set) < self.batch_size:
-            raise DataError(
-                f"data: {len(self.train_set)} training samples, fewer than one batch of {self.batch_size}"
-            )
-        loader = DataLoader(
-            self.train_set,
-            batch_size=self.batch_size,
-            shuffle=True,
-            num_workers=self.num_workers,
-            drop_last=True,
-            persistent_workers=self.num_workers > 0,
+        where = {"real": f"{type(self).__name__} training set"}
+        return self.resumable_loader(
+            {"real": self.train_set},
+            {"real": self.batch_size},
+            where,
+            self.num_workers,
+            batch_keys={"real": "data.batch_size"},
         )
-        return {"real": loader}
 
     def _eval_loader(self, dataset: Dataset, limit: int | None = None) -> DataLoader:
         if limit is not None and len(dataset) > limit:

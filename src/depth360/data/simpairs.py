@@ -10,15 +10,20 @@ from torch.utils.data import Dataset
 
 from depth360.data.io import (
     DataError,
+    depth_problem,
+    image_problem,
     list_frames,
     load_or_skip,
+    problems_error,
     read_camera_json,
     read_dataset_header,
     read_depth,
     read_image,
     read_mask,
     read_split,
+    split_message,
 )
+from depth360.data.resumable import sample_key
 from depth360.data.transforms import lens_stack
 
 
@@ -55,31 +60,58 @@ class SimPairsDataset(Dataset):
         root_mask = self.root / "mask.png"
         default_mask = read_mask(root_mask, self.image_size) if root_mask.is_file() else None
         self.items: list[tuple[Path, Path, Path | None, np.ndarray]] = []
+        # Every file this split reads is verified here, and every problem is reported at once.
+        problems: list[tuple[object, str]] = []  # fatal: environments that cannot be read
+        file_problems: list[tuple[object, str]] = []  # fatal unless skip mode drops the pairs
         for env in read_split(self.root, split):
             env_root = self.root / env
             if not env_root.is_dir():
-                raise DataError(f"{env_root}: environment listed in the split is missing")
+                problems.append((env_root, "environment listed in the split is missing"))
+                continue
             mask_path = env_root / "mask.png"
-            if mask_path.is_file():
-                mask = read_mask(mask_path, self.image_size)
-            elif default_mask is not None:
-                mask = default_mask
-            else:
-                raise DataError(
-                    f"{mask_path}: missing mask (and no mask.png at the dataset root {self.root})"
-                )
-            for rgb in list_frames(env_root / "rgb"):
+            try:
+                if mask_path.is_file():
+                    mask = read_mask(mask_path, self.image_size)
+                elif default_mask is not None:
+                    mask = default_mask
+                else:
+                    raise DataError(
+                        f"{mask_path}: missing mask (and no mask.png at the dataset root {self.root})"
+                    )
+                frames = list_frames(env_root / "rgb")
+            except DataError as exc:
+                problems.append(split_message(exc))
+                continue
+            for rgb in frames:
                 depth = env_root / "depth" / f"{rgb.stem}.png"
                 if not depth.is_file():
                     depth = depth.with_suffix(".npy")
-                if not depth.is_file():
-                    msg = f"{env_root / 'depth'}: missing depth for frame {rgb.stem} (.png or .npy)"
-                    if not self.skip:
-                        raise DataError(msg)
-                    self.skipped.append(msg)
-                    continue
                 floor = env_root / "floor" / f"{rgb.stem}.png"
+                if not depth.is_file():
+                    bad = (env_root / "depth", f"missing depth for frame {rgb.stem} (.png or .npy)")
+                else:
+                    bad = None
+                    for path, why in (
+                        (rgb, image_problem(rgb, self.image_size)),
+                        (depth, depth_problem(depth, self.image_size)),
+                        (
+                            floor,
+                            image_problem(floor, self.image_size, "floor mask") if floor.is_file() else None,
+                        ),
+                    ):
+                        if why is not None:
+                            bad = (path, why)
+                            break
+                if bad is not None:
+                    file_problems.append(bad)
+                    if self.skip:
+                        self.skipped.append(f"{bad[0]}: {bad[1]}")
+                    continue
                 self.items.append((rgb, depth, floor if floor.is_file() else None, mask))
+        if not self.skip:
+            problems += file_problems
+        if problems:
+            raise problems_error(f"{self.root} (split '{split}')", problems)
         if not self.items:
             raise DataError(f"{self.root}: split '{split}' has no image/depth pairs")
         self.camera = read_camera_json(self.root / "camera.json") or read_camera_json(
@@ -89,9 +121,9 @@ class SimPairsDataset(Dataset):
     def __len__(self) -> int:
         return len(self.items)
 
-    def _load(self, i: int) -> dict:
+    def _load(self, i: int, gen: torch.Generator | None = None) -> dict:
         rgb, depth_path, floor_path, mask = self.items[i]
-        flip = self.flip_prob > 0 and bool(torch.rand(()) < self.flip_prob)
+        flip = self.flip_prob > 0 and bool(torch.rand((), generator=gen) < self.flip_prob)
         image = lens_stack(read_image(rgb, self.image_size), self.N_LENSES, self.lens_size, "image", flip)
         depth = lens_stack(
             read_depth(depth_path, self.image_size), self.N_LENSES, self.lens_size, "depth", flip
@@ -111,5 +143,6 @@ class SimPairsDataset(Dataset):
             "flipped": torch.tensor(flip),
         }
 
-    def __getitem__(self, i: int) -> dict:
-        return load_or_skip(self._load, i, len(self.items), self.skip, self.root)
+    def __getitem__(self, key: int | tuple[int, int]) -> dict:
+        i, gen = sample_key(key)  # (i, seed): the flip from a seeded generator (resumable training)
+        return load_or_skip(lambda j: self._load(j, gen), i, len(self.items), self.skip, self.root)
