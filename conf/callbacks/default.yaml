@@ -1,4 +1,7 @@
-# Checkpoints: `last.ckpt` (exact resume) and the best on the simulator validation Abs-Rel.
+# Checkpoints (README, "Checkpoints"): `last.ckpt` is always the latest state - every
+# `last_checkpoint.every_n_train_steps` steps, at the end, on an exception and on SIGINT / SIGTERM
+# (exact resume with `ckpt_path=`) - and the best on the simulator validation Abs-Rel is kept
+# separately (`step<NNNNNN>.ckpt`). Every write is atomic (temporary file, then rename).
 model_checkpoint:
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
@@ -6,8 +9,14 @@ model_checkpoint:
   auto_insert_metric_name: false
   monitor: val/sim/abs_rel
   mode: min
-  save_last: true
+  save_last: false
   save_top_k: 1
+last_checkpoint:
+  _target_: depth360.checkpointing.LatestCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  every_n_train_steps: 50
+  # Ctrl-C finishes the running step, saves last.ckpt and exits 130 (Ctrl-C twice: at once).
+  handle_sigint: true
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
