@@ -15,8 +15,12 @@ defaults:
 task_name: train
 # Global seed (Lightning seeds python, numpy, torch and the data workers).
 seed: 0
-# Resume: a checkpoint of this run continues it exactly (weights, optimiser, step, loops).
+# Resume: a checkpoint of this run continues it exactly (weights, optimiser, schedulers, loops,
+# data order and random draws), e.g. <run>/checkpoints/last.ckpt; `last` = the newest in this run's folder.
 ckpt_path: null
+# model.rig set and different from the data's dataset.yaml rig: "error" (stop, naming both) or
+# "warn" (log both, use model.rig for the model and the data's velocity poses).
+rig_mismatch: error
 # Run the test sets after training and print the metric table.
 test: true
 # Which weights the test uses: "best" (validation monitor) or "last".

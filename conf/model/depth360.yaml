@@ -8,10 +8,9 @@ pose_weights: null
 min_depth: 0.1
 max_depth: 20.0
 pose_input: spherical
-rig:
-  h_cam: 0.57
-  l_cam: 0.12
-  back_offset: [0.0, 0.0, 0.0]
+# Camera rig: null = the dataset's (dataset.yaml `rig`); an override {h_cam, l_cam, back_offset}
+# that differs from the data's is an error (train.yaml `rig_mismatch`).
+rig: null
 camera: ${camera}
 loss: ${loss}
 optim:

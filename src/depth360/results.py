@@ -88,8 +88,18 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None  # JSON has no NaN
 
 
-def build_record(cfg: DictConfig, results: Mapping[str, float]) -> dict[str, Any]:
-    """The content of ``results.json`` for a finished run."""
+def skipped_record(entries: list[str] | None) -> dict[str, Any]:
+    """``data_skipped`` of ``results.json``: every sample ``data.on_error=skip`` dropped, by reason."""
+    from depth360.data.io import skip_summary
+
+    entries = list(entries or [])
+    return {"count": len(entries), "by_reason": skip_summary(entries), "samples": entries}
+
+
+def build_record(
+    cfg: DictConfig, results: Mapping[str, float], skipped: list[str] | None = None
+) -> dict[str, Any]:
+    """The content of ``results.json`` for a finished run (``skipped``: samples dropped at setup)."""
     report = report_of(cfg)
     metrics = {k: _finite(float(v)) for k, v in sorted(results.items())}
     monitor = cfg.get("optimized_metric")
@@ -105,10 +115,13 @@ def build_record(cfg: DictConfig, results: Mapping[str, float]) -> dict[str, Any
         "metrics": metrics,
         "overrides": _overrides(),
         "output_dir": str(cfg.paths.output_dir),
+        "data_skipped": skipped_record(skipped),
     }
 
 
-def write_results(cfg: DictConfig, results: Mapping[str, float]) -> Path | None:
+def write_results(
+    cfg: DictConfig, results: Mapping[str, float], skipped: list[str] | None = None
+) -> Path | None:
     """Write ``<paths.output_dir>/results.json``, log the metrics table to W&B and close the W&B run.
 
     Rank 0 only; returns the file's path (None on the other ranks of a distributed run). Called once,
@@ -116,7 +129,7 @@ def write_results(cfg: DictConfig, results: Mapping[str, float]) -> Path | None:
     """
     if not _is_rank_zero():
         return None
-    record = build_record(cfg, results)
+    record = build_record(cfg, results, skipped)
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / RESULTS_FILE

@@ -34,6 +34,153 @@ def _check_file(path: Path, what: str) -> None:
         raise DataError(f"{path}: missing {what}")
 
 
+#: Problems listed in one setup error (the rest are counted).
+MAX_REPORTED_PROBLEMS = 20
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def _image_kind(head: bytes) -> str | None:
+    if head.startswith(_PNG_SIGNATURE):
+        return "PNG"
+    if head.startswith(b"\xff\xd8"):
+        return "JPEG"
+    return None
+
+
+def _is_complete(kind: str, tail: bytes) -> bool:
+    """PNG: the IEND chunk ends the file; JPEG: the end-of-image marker FFD9 (trailing padding allowed)."""
+    if kind == "PNG":
+        return tail.endswith(b"IEND\xaeB`\x82")
+    return tail.rstrip(b"\x00\r\n ").endswith(b"\xff\xd9")
+
+
+def _truncated(kind: str) -> str:
+    marker = "IEND chunk" if kind == "PNG" else "end-of-image marker FFD9"
+    return f"truncated {kind} file (the file ends before its {marker})"
+
+
+def _header_size(kind: str, head: bytes) -> tuple[int, int] | None:
+    """``(height, width)`` from a PNG IHDR or a JPEG start-of-frame segment (None if not found)."""
+    if kind == "PNG":
+        if len(head) < 24 or head[12:16] != b"IHDR":
+            return None
+        return int.from_bytes(head[20:24], "big"), int.from_bytes(head[16:20], "big")
+    i = 2
+    while i + 9 < len(head):
+        if head[i] != 0xFF:
+            return None
+        marker = head[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+            i += 2
+            continue
+        length = int.from_bytes(head[i + 2 : i + 4], "big")
+        if marker in _JPEG_SOF:
+            return int.from_bytes(head[i + 5 : i + 7], "big"), int.from_bytes(head[i + 7 : i + 9], "big")
+        i += 2 + length
+    return None
+
+
+def image_problem(path: Path, size: tuple[int, int] | None = None, what: str = "image") -> str | None:
+    """Why an image file cannot be used, without decoding it, or None.
+
+    Checks existence, the PNG/JPEG signature, truncation (PNG IEND / JPEG end-of-image marker) and
+    the size in the header against ``size = (height, width)``. Reads the first 64 KiB and the last
+    bytes of the file only, so verifying a whole dataset at setup is cheap.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(65536)
+            fh.seek(0, 2)
+            n = fh.tell()
+            fh.seek(max(0, n - 64))
+            tail = fh.read()
+    except FileNotFoundError:
+        return f"missing {what}"
+    except OSError as exc:
+        return f"unreadable {what} ({exc.strerror or exc})"
+    kind = _image_kind(head)
+    if kind is None:
+        return f"corrupt {what}: not a PNG or JPEG file (unknown signature)"
+    if not _is_complete(kind, tail):
+        return _truncated(kind)
+    hw = _header_size(kind, head)
+    if hw is None:
+        return f"corrupt {what}: no {kind} image header"
+    if size is not None and hw != tuple(size):
+        return f"wrong {what} size {hw[1]}x{hw[0]}, expected {size[1]}x{size[0]} (W x H)"
+    return None
+
+
+def image_header_size(path: Path) -> tuple[int, int] | None:
+    """``(height, width)`` of a PNG/JPEG from its header (None if unreadable)."""
+    try:
+        with Path(path).open("rb") as fh:
+            head = fh.read(65536)
+    except OSError:
+        return None
+    kind = _image_kind(head)
+    return _header_size(kind, head) if kind else None
+
+
+def depth_problem(path: Path, size: tuple[int, int] | None = None) -> str | None:
+    """Why a depth map (16-bit PNG or ``.npy``) cannot be used, without reading its data, or None."""
+    path = Path(path)
+    if path.suffix != ".npy":
+        return image_problem(path, size, "depth map")
+    if not path.is_file():
+        return "missing depth map"
+    try:
+        shape = np.load(path, mmap_mode="r").shape
+    except (ValueError, OSError) as exc:
+        return f"unreadable depth .npy ({exc})"
+    if len(shape) != 2:
+        return f"expected a 2-D depth map, got shape {tuple(shape)}"
+    if size is not None and tuple(shape) != tuple(size):
+        return f"wrong depth size {shape[1]}x{shape[0]}, expected {size[1]}x{size[0]} (W x H)"
+    return None
+
+
+def problems_error(where: object, problems: list[tuple[object, str]]) -> DataError:
+    """One error listing every problem ``(file, what is wrong)`` found at setup (up to a limit)."""
+    shown = problems[:MAX_REPORTED_PROBLEMS]
+    lines = [f"  {f}: {why}" for f, why in shown]
+    more = len(problems) - len(shown)
+    if more:
+        lines.append(f"  ... and {more} more")
+    n = len(problems)
+    return DataError(
+        f"{where}: {n} problem{'s' if n != 1 else ''} found at setup "
+        f"(data.on_error=skip drops the affected samples instead):\n" + "\n".join(lines)
+    )
+
+
+def split_message(exc: Exception) -> tuple[object, str]:
+    """``"<file>: <what>"`` (a :class:`DataError`'s message) -> ``(file, what)`` for a setup report."""
+    head, sep, tail = str(exc).partition(": ")
+    return (head, tail) if sep else ("", str(exc))
+
+
+def _decode(path: Path, flags: int, what: str) -> np.ndarray:
+    """Read and decode an image file; a truncated PNG/JPEG is an error naming the file."""
+    try:
+        buf = np.fromfile(str(path), dtype=np.uint8)
+    except OSError as exc:
+        raise DataError(f"{path}: unreadable {what} ({exc.strerror or exc})") from None
+    kind = _image_kind(buf[:8].tobytes())
+    if kind is not None and not _is_complete(kind, buf[-64:].tobytes()):
+        raise DataError(f"{path}: {_truncated(kind)}")
+    img = cv2.imdecode(buf, flags) if buf.size else None
+    if img is None:
+        raise DataError(f"{path}: unreadable or corrupt {what} (OpenCV could not decode it)")
+    return img
+
+
 def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """Read an 8-bit colour image as RGB float32 in [0, 1].
 
@@ -46,9 +193,7 @@ def read_image(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """
     path = Path(path)
     _check_file(path, "image")
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise DataError(f"{path}: unreadable or corrupt image (OpenCV could not decode it)")
+    img = _decode(path, cv2.IMREAD_COLOR, "image")
     if size is not None and img.shape[:2] != tuple(size):
         raise DataError(
             f"{path}: wrong image size {img.shape[1]}x{img.shape[0]}, expected {size[1]}x{size[0]} (W x H)"
@@ -60,9 +205,7 @@ def read_mask(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     """Read an 8-bit mask (255 = valid) as bool ``(H, W)``."""
     path = Path(path)
     _check_file(path, "mask")
-    m = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if m is None:
-        raise DataError(f"{path}: unreadable or corrupt mask image")
+    m = _decode(path, cv2.IMREAD_GRAYSCALE, "mask image")
     if size is not None and m.shape[:2] != tuple(size):
         raise DataError(
             f"{path}: wrong mask size {m.shape[1]}x{m.shape[0]}, expected {size[1]}x{size[0]} (W x H)"
@@ -85,9 +228,7 @@ def read_depth(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
             raise DataError(f"{path}: unreadable depth .npy ({exc})") from exc
         d = np.where(np.isfinite(d), d, 0.0).astype(np.float32)
     else:
-        raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if raw is None:
-            raise DataError(f"{path}: unreadable or corrupt depth PNG")
+        raw = _decode(path, cv2.IMREAD_UNCHANGED, "depth PNG")
         if raw.dtype != np.uint16 or raw.ndim != 2:
             raise DataError(
                 f"{path}: expected a single-channel 16-bit PNG (millimetres), got {raw.dtype} {raw.shape}"
@@ -120,6 +261,7 @@ class VelocityTable:
     v: np.ndarray  # (N,) float64 m/s
     omega: np.ndarray  # (N,) float64 rad/s
     bad_rows: tuple[int, ...] = ()  # frames whose row was missing or invalid (skip mode)
+    bad_reasons: tuple[str, ...] = ()  # why, for each of bad_rows (line and field)
 
 
 VELOCITY_COLUMNS = ("frame", "time", "v", "omega")
@@ -142,7 +284,7 @@ def read_velocities(path: Path, frames: list[int], *, skip_bad: bool = False) ->
                 f"{path}: missing column(s) {missing}; expected header {','.join(VELOCITY_COLUMNS)}"
             )
         rows: dict[int, tuple[float, float, float]] = {}
-        bad: set[int] = set()
+        bad: dict[int, str] = {}
         for line_no, row in enumerate(reader, start=2):
             try:
                 frame = int(row["frame"])
@@ -150,6 +292,10 @@ def read_velocities(path: Path, frames: list[int], *, skip_bad: bool = False) ->
             except (TypeError, ValueError) as exc:
                 if not skip_bad:
                     raise DataError(f"{path}, line {line_no}: unparsable row {row!r} ({exc})") from exc
+                try:
+                    bad[int(row["frame"])] = f"line {line_no}: unparsable velocity row ({exc})"
+                except (TypeError, ValueError):
+                    pass  # no frame number: the frame is reported as missing its row below
                 continue
             if frame in rows:
                 raise DataError(f"{path}, line {line_no}: duplicate row for frame {frame}")
@@ -158,14 +304,15 @@ def read_velocities(path: Path, frames: list[int], *, skip_bad: bool = False) ->
                     raise DataError(
                         f"{path}, line {line_no}: non-finite value in row for frame {frame}: {values}"
                     )
-                bad.add(frame)
+                fields = [c for c, x in zip(("time", "v", "omega"), values) if not math.isfinite(x)]
+                bad[frame] = f"line {line_no}: non-finite velocity field(s) {fields} of frame {frame}"
                 continue
             rows[frame] = values  # type: ignore[assignment]
     for f in frames:
         if f not in rows and f not in bad:
             if not skip_bad:
                 raise DataError(f"{path}: missing velocity row for frame {f}")
-            bad.add(f)
+            bad[f] = f"missing velocity row for frame {f}"
     good = [f for f in frames if f in rows]
     times = np.array([rows[f][0] for f in good], dtype=np.float64)
     if len(times) > 1 and not (np.diff(times) > 0).all():
@@ -181,6 +328,7 @@ def read_velocities(path: Path, frames: list[int], *, skip_bad: bool = False) ->
         v=arr[:, 1],
         omega=arr[:, 2],
         bad_rows=tuple(sorted(bad)),
+        bad_reasons=tuple(bad[f] for f in sorted(bad)),
     )
 
 
@@ -232,6 +380,38 @@ def list_frames(folder: Path, suffixes: tuple[str, ...] = (".png", ".jpg", ".jpe
     if bad:
         raise DataError(f"{folder}: frame file names must be integer indices, got {bad[:3]}")
     return sorted(files, key=lambda p: int(p.stem))
+
+
+def skip_summary(entries: list[str]) -> dict[str, int]:
+    """Counts of skipped samples by reason (``"<file>: <reason>"`` entries; numbers stripped)."""
+    import re
+
+    counts: dict[str, int] = {}
+    for entry in entries:
+        reason = entry.rsplit(": ", 1)[-1] if ": " in entry else entry
+        reason = reason.split(", ")[0]
+        reason = re.sub(r"\((?=[^)]*[\s/\d])[^)]*\)|\[.*?\]|line \d+|\d+(x\d+)?", "", reason)
+        reason = re.sub(r"\s+", " ", reason).strip(" ,:")
+        counts[reason] = counts.get(reason, 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: -kv[1]))
+
+
+def report_skipped(entries: list[str], where: object = "data") -> None:
+    """One warning summarising every sample ``on_error=skip`` dropped at setup, by reason."""
+    if not entries:
+        return
+    summary = ", ".join(f"{n} x {reason}" for reason, n in skip_summary(entries).items())
+    shown = "\n".join(f"  {e}" for e in entries[:MAX_REPORTED_PROBLEMS])
+    more = len(entries) - MAX_REPORTED_PROBLEMS
+    tail = f"\n  ... and {more} more (all in results.json, 'data_skipped')" if more > 0 else ""
+    log.warning(
+        "%s: data.on_error=skip dropped %d sample(s) at setup (%s):\n%s%s",
+        where,
+        len(entries),
+        summary,
+        shown,
+        tail,
+    )
 
 
 def load_or_skip(load: Callable[[int], dict], index: int, length: int, skip: bool, where: object) -> dict:
