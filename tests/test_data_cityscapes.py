@@ -81,8 +81,8 @@ def test_bad_inputs(city, tmp_path):
     dm = CityscapesDataModule(
         str(city), image_size=(512, 1024), intrinsics=False, lens_size=LENS, num_workers=0
     )
-    ds = dm.build_train()
+    # Caught at setup, every frame in one error (not when first loaded).
     with pytest.raises(
         DataError, match=rf"{samples[0].target}: wrong image size 2048x1024, expected 1024x512"
     ):
-        ds[0]
+        dm.build_train()

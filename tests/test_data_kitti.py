@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import cv2
@@ -353,20 +354,21 @@ def test_split_naming_a_missing_frame(broken):
 
 def test_image_of_the_wrong_size(broken):
     folder = broken / "2011_09_28" / DRIVES["2011_09_28"] / "image_02" / "data"
+    n_all = len(datamodule(broken).build_train())
     cv2.imwrite(str(folder / f"{2:010d}.png"), np.zeros((40, 130, 3), np.uint8))
-    ds = datamodule(broken).build_train()
-    i = next(k for k, s in enumerate(ds.samples) if s.target == folder / f"{2:010d}.png")
-    line = i + 1
-    where = rf"\(listed in .*train_files.txt, line {line}\)"
-    with pytest.raises(
-        DataError,
-        match=rf"{folder / '0000000002.png'}: wrong image size 130x40, expected 122x37 \(W x H\) {where}",
-    ):
-        ds[i]
-    # skip mode replaces it (and counts it); frame 2 is also a source of the neighbouring targets
+    # Caught at setup (not when first loaded): every sample reading frame 2 - as target or source -
+    # in one error, each with the split line that lists it.
+    with pytest.raises(DataError) as info:
+        datamodule(broken).build_train()
+    msg = str(info.value)
+    assert "3 problems found at setup" in msg
+    bad = rf"{folder / '0000000002.png'}: wrong image size 130x40, expected 122x37 \(W x H\)"
+    assert len(re.findall(rf"{bad} \(listed in .*train_files.txt, line \d+\)", msg)) == 3
+    # skip mode drops those samples and lists each
     skipping = datamodule(broken, on_error="skip").build_train()
-    item = skipping[i]
-    assert int(item["skipped"]) >= 1 and item["target"].shape == (1, 3, *LENS)
+    assert len(skipping) == n_all - 3 and len(skipping.skipped) == 3
+    assert all(folder / f"{2:010d}.png" not in (s.target, *s.sources) for s in skipping.samples)
+    assert skipping[0]["target"].shape == (1, 3, *LENS)
 
 
 def test_calib_file_with_a_missing_key(broken):

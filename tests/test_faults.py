@@ -397,3 +397,13 @@ def test_cli_config_error_is_one_line(sim_cache, tmp_path):
     assert proc.returncode == 2
     assert "depth360.train: error: trainer.max_steps: expected int, got 'abc' (str)" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_cli_unusable_run_dir_is_one_line(tmp_path):
+    """hydra.run.dir is made by Hydra before the job starts: checked first, one line, no traceback."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    cmd = [sys.executable, "train.py", f"hydra.run.dir={blocker}/run"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"hydra.run.dir: cannot create the run folder {blocker}/run ({blocker} is a file" in proc.stderr

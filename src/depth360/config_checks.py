@@ -161,6 +161,37 @@ def check_output_dir(path: Any, key: str = "paths.output_dir") -> Path:
     return out
 
 
+def check_run_dir_arg(argv: list[str], default: str = "outputs") -> None:
+    """Before Hydra starts: the run folder of ``hydra.run.dir=`` / ``hydra.sweep.dir=`` (or the
+    default ``outputs/``) can be created - Hydra makes it before the job runs, with a traceback.
+
+    Only the part before the first interpolation (``${...}``) is checked: the deepest existing
+    folder on the way must be a writable folder.
+    """
+    keys = ("hydra.run.dir", "hydra.sweep.dir")
+    given = [
+        (a.split("=", 1)[0].lstrip("+"), a.split("=", 1)[1])
+        for a in argv
+        if a.lstrip("+").split("=", 1)[0] in keys
+    ]
+    for key, value in given or [("hydra.run.dir", default)]:
+        literal = value.split("${", 1)[0]
+        path = Path(literal or ".").expanduser().absolute()
+        probe = path
+        while not probe.exists() and probe != probe.parent:
+            probe = probe.parent
+        if not probe.is_dir():
+            raise ConfigError(
+                f"{key}: cannot create the run folder {value} ({probe} is a file, not a folder); "
+                "expected a writable folder"
+            )
+        if not os.access(probe, os.W_OK | os.X_OK):
+            raise ConfigError(
+                f"{key}: cannot create the run folder {value} ({probe} is not writable); "
+                "expected a writable folder"
+            )
+
+
 def check_ckpt_path(ckpt: Any, key: str = "ckpt_path") -> None:
     """A checkpoint to resume from exists and is a readable Depth360 checkpoint (Lightning's
     ``last`` / ``hpc`` keywords pass: Lightning looks them up)."""
