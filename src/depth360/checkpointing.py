@@ -107,6 +107,9 @@ class LatestCheckpoint(ModelCheckpoint):
     def state_key(self) -> str:
         return "LatestCheckpoint"
 
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        """Nothing to restore: last.ckpt is always this run's folder's (no best-model bookkeeping)."""
+
     # ------------------------------------------------------------------ saving
     def _fitting(self, trainer: L.Trainer) -> bool:
         return (
@@ -143,11 +146,15 @@ class LatestCheckpoint(ModelCheckpoint):
         self._stop_pending = stop
 
     def _stop_in_validation(self, trainer) -> None:
-        if trainer.state.fn == TrainerFn.FITTING and not trainer.sanity_checking:
-            if self._stop_pending or self._stop_requested(trainer):
-                if self._trained and self._last_global_step_saved != trainer.global_step:
-                    self.save_latest(trainer)
-                self._raise_stop(trainer)
+        if trainer.state.fn != TrainerFn.FITTING or trainer.sanity_checking:
+            return
+        # Under DDP the ranks' validation shares may differ by a batch: no collective here; a signal
+        # is agreed on at the next training batch end (or was, if pending).
+        requested = self._stop_pending or (trainer.world_size == 1 and self._stop_requested(trainer))
+        if requested:
+            if self._trained and self._last_global_step_saved != trainer.global_step:
+                self.save_latest(trainer)
+            self._raise_stop(trainer)
 
     def on_validation_start(self, trainer, pl_module) -> None:
         self._stop_in_validation(trainer)

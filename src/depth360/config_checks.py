@@ -22,6 +22,7 @@ from typing import Any
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
 
 class ConfigError(ValueError):
@@ -121,7 +122,12 @@ def check_group(cfg: Any, where: str) -> None:
 
 def check_types(cfg: DictConfig) -> None:
     """The ``trainer``, ``data`` and ``model`` groups (and the model's sections) of a training config."""
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    try:
+        resolved = OmegaConf.to_container(cfg, resolve=True)
+    except MissingMandatoryValue as exc:
+        raise ConfigError(f"{exc.full_key}: a value is required (set {exc.full_key}=...)") from None
+    except OmegaConfBaseException as exc:
+        raise ConfigError(f"{getattr(exc, 'full_key', '') or 'config'}: {exc}") from None
     assert isinstance(resolved, dict)
     for group in ("trainer", "data", "model"):
         check_group(resolved.get(group), group)
