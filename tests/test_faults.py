@@ -16,6 +16,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import lightning as L
@@ -153,11 +154,17 @@ def uninterrupted(sim_cache, tmp_path_factory) -> Path:
 
 # ------------------------------------------------------------------------------ exact resume
 def test_resume_mid_epoch_is_exact(uninterrupted, sim_cache, tmp_path):
-    """3 steps (mid-epoch: epochs are 4), then ckpt_path=last.ckpt to 6 == 6 in one run, bit for bit."""
+    """3 steps (mid-epoch: epochs are 4), then ckpt_path=last.ckpt to 6 == 6 in one run, bit for bit.
+
+    The first run never validates (validation is at step 4): its last.ckpt comes from the periodic
+    save (every 3 steps), which is what a run stopped before its first validation leaves."""
     first, second = tmp_path / "first", tmp_path / "second"
     run_train([*RUN, "trainer.max_steps=3"], first, sim_cache)
     assert _load(_ckpt(first))["global_step"] == 3
-    run_train([*RUN, f"trainer.max_steps={STEPS}", f"ckpt_path={_ckpt(first)}"], second, sim_cache)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run_train([*RUN, f"trainer.max_steps={STEPS}", f"ckpt_path={_ckpt(first)}"], second, sim_cache)
+    assert not [w for w in caught if "not resumable" in str(w.message)]  # Lightning: a stateful loader
     assert_same_state(_ckpt(uninterrupted), _ckpt(second))
     full = loss_log(uninterrupted)
     assert sorted(full) == list(range(STEPS))
@@ -242,6 +249,7 @@ def test_every_bad_file_is_reported_at_setup(data_root, tmp_path):
     env = next(p for p in pairs.iterdir() if p.name.startswith("train"))
     rgb = sorted((env / "rgb").iterdir())
     rgb[0].write_bytes(b"\x89PNG\r\n\x1a\n not really a png")
+    _truncate(rgb[1])
     next((env / "depth").iterdir()).unlink()
     with pytest.raises(DataError) as info:
         _dm(gs, pairs).setup("fit")
@@ -252,7 +260,8 @@ def test_every_bad_file_is_reported_at_setup(data_root, tmp_path):
     with pytest.raises(DataError) as info:
         SimPairsDataset(pairs, "train", (64, 64))
     msg = str(info.value)
-    assert f"{rgb[0]}: truncated PNG file" in msg and "missing depth for frame" in msg
+    assert f"{rgb[0]}: corrupt image: no PNG image header" in msg and "missing depth for frame" in msg
+    assert f"{rgb[1]}: truncated PNG file (the file ends before its IEND chunk)" in msg
     # A frame read at run time (predict, a file changed after setup) is checked the same way.
     with pytest.raises(DataError, match=rf"{jpeg}: truncated JPEG file"):
         read_image(jpeg)

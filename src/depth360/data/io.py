@@ -107,11 +107,11 @@ def image_problem(path: Path, size: tuple[int, int] | None = None, what: str = "
     kind = _image_kind(head)
     if kind is None:
         return f"corrupt {what}: not a PNG or JPEG file (unknown signature)"
-    if not _is_complete(kind, tail):
-        return _truncated(kind)
     hw = _header_size(kind, head)
     if hw is None:
         return f"corrupt {what}: no {kind} image header"
+    if not _is_complete(kind, tail):
+        return _truncated(kind)
     if size is not None and hw != tuple(size):
         return f"wrong {what} size {hw[1]}x{hw[0]}, expected {size[1]}x{size[0]} (W x H)"
     return None
@@ -172,8 +172,9 @@ def _decode(path: Path, flags: int, what: str) -> np.ndarray:
         buf = np.fromfile(str(path), dtype=np.uint8)
     except OSError as exc:
         raise DataError(f"{path}: unreadable {what} ({exc.strerror or exc})") from None
-    kind = _image_kind(buf[:8].tobytes())
-    if kind is not None and not _is_complete(kind, buf[-64:].tobytes()):
+    head = buf[:65536].tobytes()
+    kind = _image_kind(head)
+    if kind is not None and _header_size(kind, head) and not _is_complete(kind, buf[-64:].tobytes()):
         raise DataError(f"{path}: {_truncated(kind)}")
     img = cv2.imdecode(buf, flags) if buf.size else None
     if img is None:
