@@ -16,10 +16,9 @@ init_depth: 2.0
 pose_input: spherical
 # net (f_pose, the paper) or reference (T_AB from the integrated velocities: the ladder's rung a).
 pose_source: net
-rig:
-  h_cam: 0.57
-  l_cam: 0.12
-  back_offset: [0.0, 0.0, 0.0]
+# Camera rig: null = the dataset's (dataset.yaml `rig`); an override {h_cam, l_cam, back_offset}
+# that differs from the data's is an error (train.yaml `rig_mismatch`).
+rig: null
 camera: ${camera}
 loss: ${loss}
 optim:
