@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import shutil
 import signal
@@ -328,7 +329,7 @@ def test_a_split_smaller_than_a_batch_is_an_error(data_root, tmp_path):
     assert "data.batch_size_real" in msg
 
 
-def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path, caplog):
+def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path):
     gs = tmp_path / "gs"
     shutil.copytree(data_root / "gs", gs)
     header = gs / "dataset.yaml"
@@ -346,8 +347,20 @@ def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path,
     msg = str(info.value)
     assert "model.rig" in msg and "'h_cam': 0.57" in msg and "'h_cam': 1.5" in msg and str(header) in msg
     # Opted in: a warning with both values, and the override drives the model and the data.
-    run_train([*common, override, "rig_mismatch=warn", "trainer.max_steps=0"], tmp_path / "warn", sim_cache)
-    assert any("'h_cam': 0.57" in r.message and "'h_cam': 1.5" in r.message for r in caplog.records)
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = records.append  # type: ignore[method-assign]
+    logger = logging.getLogger("depth360.train")  # own handler: other tests may stop propagation
+    logger.addHandler(handler)
+    disabled, logger.disabled = logger.disabled, False
+    try:
+        run_train(
+            [*common, override, "rig_mismatch=warn", "trainer.max_steps=0"], tmp_path / "warn", sim_cache
+        )
+    finally:
+        logger.removeHandler(handler)
+        logger.disabled = disabled
+    assert any("'h_cam': 0.57" in r.getMessage() and "'h_cam': 1.5" in r.getMessage() for r in records)
 
 
 def test_gs_header_rig_of_the_wrong_type(data_root, tmp_path):
