@@ -47,6 +47,13 @@ def _spherical(x: torch.Tensor) -> np.ndarray:
     return torch.cat(list(x), dim=-1).permute(1, 2, 0).numpy()
 
 
+def show(ax, rng: torch.Tensor, mask: torch.Tensor, limits: tuple[float, float], label: str) -> None:
+    """Log range ``(L, h, w)`` side by side, NaN (blank) outside ``mask``, on the colour scale ``limits``."""
+    img = np.where(_spherical(mask[:, None])[..., 0], _spherical(rng[:, None].log())[..., 0], np.nan)
+    ax.imshow(img, cmap="turbo", vmin=limits[0], vmax=limits[1], interpolation="nearest")
+    ax.set_title(label, fontsize=7)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="append", required=True, help="label=<run dir or checkpoint>")
@@ -70,14 +77,9 @@ def main() -> None:
         const = float(gt[mask].median())
         const_err = float(((const - gt[mask]).abs() / gt[mask]).mean())
 
-        def show(ax, rng, label):
-            img = np.where(_spherical(mask[:, None])[..., 0], _spherical(rng[:, None].log())[..., 0], np.nan)
-            ax.imshow(img, cmap="turbo", vmin=lo, vmax=hi, interpolation="nearest")
-            ax.set_title(label, fontsize=7)
-
         axes[row, 0].imshow(_spherical(item["target"]))
         axes[row, 0].set_title(f"input ({title})", fontsize=7)
-        show(axes[row, 1], gt, f"GT range (constant: Abs-Rel {const_err:.2f})")
+        show(axes[row, 1], gt, mask, (lo, hi), f"GT range (constant: Abs-Rel {const_err:.2f})")
         for k, (label, model) in enumerate(runs):
             size = model.lens_size
             image = torch.nn.functional.interpolate(item["target"], size, mode="area")
@@ -86,7 +88,7 @@ def main() -> None:
             rng = torch.nn.functional.interpolate(rng[:, None], gt.shape[-2:], mode="nearest")[:, 0]
             rng = rng * (gt[mask].median() / rng[mask].median())
             err = float(((rng[mask] - gt[mask]).abs() / gt[mask]).mean())
-            show(axes[row, 2 + k], rng, f"{label} (Abs-Rel {err:.2f})")
+            show(axes[row, 2 + k], rng, mask, (lo, hi), f"{label} (Abs-Rel {err:.2f})")
     for ax in axes.flat:
         ax.axis("off")
     fig.tight_layout()
