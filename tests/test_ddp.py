@@ -37,7 +37,7 @@ class CountProbe(L.Callback):
 
     def on_test_epoch_end(self, trainer, pl_module) -> None:
         names = list(pl_module.test_metrics)
-        counts = [float(pl_module.test_metrics[n]["raw"].count) for n in names]
+        counts = [float(pl_module.test_metrics[n]["main__raw"].count) for n in names]
         local = torch.tensor(counts, dtype=torch.float64)
         total = local.clone()
         if torch.distributed.is_available() and torch.distributed.is_initialized():

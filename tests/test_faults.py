@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import logging
 import os
 import shutil
 import signal
@@ -191,11 +190,12 @@ def test_interrupt_leaves_last_ckpt_at_that_step(
         f"+callbacks.inject.action={action}",
     ]
     expected = TrainingStopped if code else RuntimeError
+    before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN in a background job
     with pytest.raises(expected) as info:
         run_train([*RUN, f"trainer.max_steps={STEPS}", *inject], stopped, sim_cache)
     if code:
         assert info.value.code == code and f"at step {saved_step}" in str(info.value)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler is put back
+    assert signal.getsignal(signal.SIGINT) is before  # the handler is put back
     ck = _ckpt(stopped)
     assert _load(ck)["global_step"] == saved_step
     run_train([*RUN, f"trainer.max_steps={STEPS}", f"ckpt_path={ck}"], resumed, sim_cache)
@@ -329,7 +329,7 @@ def test_a_split_smaller_than_a_batch_is_an_error(data_root, tmp_path):
     assert "data.batch_size_real" in msg
 
 
-def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path):
+def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path, monkeypatch):
     gs = tmp_path / "gs"
     shutil.copytree(data_root / "gs", gs)
     header = gs / "dataset.yaml"
@@ -347,20 +347,14 @@ def test_rig_override_that_differs_from_the_data(data_root, sim_cache, tmp_path)
     msg = str(info.value)
     assert "model.rig" in msg and "'h_cam': 0.57" in msg and "'h_cam': 1.5" in msg and str(header) in msg
     # Opted in: a warning with both values, and the override drives the model and the data.
-    records: list[logging.LogRecord] = []
-    handler = logging.Handler(logging.WARNING)
-    handler.emit = records.append  # type: ignore[method-assign]
-    logger = logging.getLogger("depth360.train")  # own handler: other tests may stop propagation
-    logger.addHandler(handler)
-    disabled, logger.disabled = logger.disabled, False
-    try:
-        run_train(
-            [*common, override, "rig_mismatch=warn", "trainer.max_steps=0"], tmp_path / "warn", sim_cache
-        )
-    finally:
-        logger.removeHandler(handler)
-        logger.disabled = disabled
-    assert any("'h_cam': 0.57" in r.getMessage() and "'h_cam': 1.5" in r.getMessage() for r in records)
+    # The warning is read at its call site: other tests' logging setups (Hydra's job logging) may
+    # raise logger levels or stop propagation, which would hide a record from any handler.
+    import depth360.train as train_module
+
+    messages: list[str] = []
+    monkeypatch.setattr(train_module.log, "warning", lambda fmt, *args: messages.append(fmt % args))
+    run_train([*common, override, "rig_mismatch=warn", "trainer.max_steps=0"], tmp_path / "warn", sim_cache)
+    assert any("'h_cam': 0.57" in m and "'h_cam': 1.5" in m for m in messages)
 
 
 def test_gs_header_rig_of_the_wrong_type(data_root, tmp_path):
