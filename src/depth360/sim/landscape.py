@@ -74,13 +74,14 @@ def j_bimg(
     *,
     automask: bool = False,
     n_segments: int = 32,
+    warp=None,
 ) -> float:
     """J_bimg (blended, both lenses, scale 0) of Z-depth maps ``z (B, L, 1, h, w)`` of the batch's
-    targets, with the true lenses and the batch's reference motion ``T_ref``."""
-    from depth360.module import Depth360Module
-
+    targets, with the true lenses and the batch's reference motion ``T_ref``. ``warp``: a
+    :class:`~depth360.module.Depth360Module` of the lens size whose warps to use (made if None)."""
     b, n, _, h, w = z.shape
-    warp = Depth360Module(lens_size=(h, w))  # its warps and rig; no network is used
+    if warp is None:
+        warp = _warp_module((h, w))
     cams = [axisymmetric_from_lens(lens, n_segments) for lens in lenses]
     cams = [type(c)(c.b.expand(b, -1), c.h.expand(b, -1), c.r.expand(b, -1), c.o.expand(b, -1)) for c in cams]
     rays = [c.rays(h, w) for c in cams]
@@ -107,4 +108,12 @@ def landscape(
     """J_bimg of every variant of :func:`depth_variants` (``{variant: value}``)."""
     valid = (batch["depth"] > 0) & (batch["range"] > 0)
     variants = depth_variants(batch["depth"], batch["range"], valid)
-    return {k: j_bimg(batch, lenses, v, automask=automask) for k, v in variants.items()}
+    warp = _warp_module(tuple(batch["depth"].shape[-2:]))
+    return {k: j_bimg(batch, lenses, v, automask=automask, warp=warp) for k, v in variants.items()}
+
+
+def _warp_module(lens_size: tuple[int, int]):
+    """The module whose warps (eq. trans) and rig J_bimg uses; its networks are never run."""
+    from depth360.module import Depth360Module
+
+    return Depth360Module(lens_size=lens_size)
