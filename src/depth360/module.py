@@ -829,11 +829,10 @@ class Depth360Module(L.LightningModule):
         floor = batch.get("floor")
         b = pred_z.shape[0]
         views: dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}  # view -> pred, gt, mask
+        geometry = self._gt_geometry(gt_z, gt_range, mask)
         if gt_range is not None:
             # The headline on fisheye data is range; Z is reported beside it near the axis only.
-            range_mask = mask & (gt_range > 0)
-            cos_gt = torch.where(range_mask, gt_z / gt_range.clamp_min(1e-12), torch.zeros_like(gt_z))
-            near_axis = range_mask & (cos_gt >= math.cos(math.radians(self.eval_cfg.z_max_angle_deg)))
+            range_mask, _, near_axis = geometry
             views["main"] = (pred_range, gt_range, range_mask)
             views["z80"] = (pred_z, gt_z, near_axis)
             views["z"] = (pred_z, gt_z, mask)
@@ -843,7 +842,7 @@ class Depth360Module(L.LightningModule):
             pred, gt, m = views["main"]
             views["floor"] = (pred, gt, m & floor)
         if any(k.startswith("oracle") for k in group):
-            views.update(self._reference_views(gt_z, gt_range, mask))
+            views.update(self._reference_views(gt_z, gt_range, geometry))
         for tag, metric in group.items():
             view = tag.split("__")[0]
             if view in views:
@@ -852,8 +851,22 @@ class Depth360Module(L.LightningModule):
         if "camera" in group:
             group["camera"].update(cameras)
 
-    def _reference_views(
+    def _gt_geometry(
         self, gt_z: torch.Tensor, gt_range: torch.Tensor | None, mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Valid GT pixels, ``cos`` of each GT ray (Z / range; 1 without GT range) and the pixels within
+        ``z_max_angle_deg`` of the axis (None without GT range)."""
+        if gt_range is None:
+            return mask, torch.ones_like(gt_z), None
+        valid = mask & (gt_range > 0)
+        cos_gt = torch.where(valid, gt_z / gt_range.clamp_min(1e-12), torch.zeros_like(gt_z))
+        return valid, cos_gt, valid & (cos_gt >= math.cos(math.radians(self.eval_cfg.z_max_angle_deg)))
+
+    def _reference_views(
+        self,
+        gt_z: torch.Tensor,
+        gt_range: torch.Tensor | None,
+        geometry: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None],
     ) -> dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
         """The reference rows of every table, through the same metric path as the model's:
 
@@ -864,12 +877,7 @@ class Depth360Module(L.LightningModule):
         Each gives the ``main`` view (range where GT range exists, else Z) and ``z80``.
         """
         b = gt_z.shape[0]
-        if gt_range is not None:
-            valid = mask & (gt_range > 0)
-            cos_gt = torch.where(valid, gt_z / gt_range.clamp_min(1e-12), torch.zeros_like(gt_z))
-            near_axis = valid & (cos_gt >= math.cos(math.radians(self.eval_cfg.z_max_angle_deg)))
-        else:
-            valid, cos_gt, near_axis = mask, torch.ones_like(gt_z), None
+        valid, cos_gt, near_axis = geometry
         native = gt_range if (self.depth_output == "range" and gt_range is not None) else gt_z
         flat, flat_mask = native.reshape(b, -1), valid.reshape(b, -1)
         median = masked_median(flat.double(), flat_mask).to(native.dtype).view(b, *[1] * (native.dim() - 1))

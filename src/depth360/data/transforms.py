@@ -77,15 +77,13 @@ def range_per_z(camera: dict | None, image_size: tuple[int, int], n_lenses: int)
     """
     if not camera or "lenses" not in camera:
         return None
-    from depth360.cameras import Lens, pixel_grid
+    from depth360.cameras import Lens, lens_rays
 
     h, w = image_size[0], image_size[1] // n_lenses
     names = LENS_NAMES[:n_lenses] if n_lenses == 2 else tuple(camera["lenses"])[:1]
-    grid = pixel_grid(h, w, dtype=torch.float64)
     out = []
     for name in names:
-        lens = Lens.from_dict(camera["lenses"][name]["lens"])
-        rays, valid = lens.unproject(grid)
+        rays, valid = lens_rays(Lens.from_dict(camera["lenses"][name]["lens"]), h, w)
         cos = rays[..., 2]
         factor = torch.where(valid & (cos > 1e-9), 1.0 / cos.clamp_min(1e-9), torch.zeros_like(cos))
         out.append(factor.numpy().astype(np.float32))
