@@ -94,7 +94,7 @@ def main() -> None:
 
     def step():
         opt.zero_grad(set_to_none=True)
-        module.training_step(batch, 0).backward()
+        module.training_step(batch, 0)["loss"].backward()
         opt.step()
 
     seconds = time_call(step, repeats=args.repeats, device=args.device)

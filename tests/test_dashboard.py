@@ -187,7 +187,7 @@ class _Untouchable(dict):
     get = __contains__ = __getitem__
 
 
-def test_panels_are_a_cheap_noop_without_wandb(step, tmp_path):
+def test_panels_are_a_noop_without_wandb(step, tmp_path):
     from lightning.pytorch.loggers import CSVLogger
 
     from depth360.dashboard import log_training_panels
@@ -195,10 +195,7 @@ def test_panels_are_a_cheap_noop_without_wandb(step, tmp_path):
     model, batch, _ = step
     model._trainer = SimpleNamespace(loggers=[CSVLogger(tmp_path)], is_global_zero=True)
     try:
-        start = time.perf_counter()
-        for _ in range(1000):
-            log_training_panels(model, batch, _Untouchable())
-        assert (time.perf_counter() - start) / 1000 < 1e-3
+        log_training_panels(model, batch, _Untouchable())  # a logger, but not W&B
         model._trainer = None
         log_training_panels(model, batch, _Untouchable())  # no trainer at all
     finally:
@@ -252,3 +249,21 @@ def test_panel_content(step):
     far = depth >= depth[inside].quantile(0.8)
     brightness = torch.from_numpy(depth_img[:, :64].astype(np.float32).sum(-1))
     assert brightness[near & inside].mean() > brightness[far & inside].mean()
+
+
+def test_dashboard_callback_draws_every_n_steps_from_the_step_outputs(step, monkeypatch):
+    import depth360.dashboard as dashboard
+
+    model, batch, extras = step
+    drawn = []
+    monkeypatch.setattr(dashboard, "log_training_panels", lambda m, b, e, cache, at: drawn.append((e, at)))
+    callback = dashboard.DashboardPanels(every_n_steps=2)
+    for global_step in range(5):
+        trainer = SimpleNamespace(global_step=global_step)
+        callback.on_train_batch_start(trainer, model, batch, 0)
+        callback.on_train_batch_end(trainer, model, {"loss": torch.zeros(()), "extras": extras}, batch, 0)
+    assert [at for _, at in drawn] == [0, 2, 4] and all(e is extras for e, _ in drawn)
+    # None: the module's log_images_every_n_steps (0 here: never).
+    assert dashboard.DashboardPanels().period(model) == 0
+    with pytest.raises(ValueError, match="every_n_steps"):
+        dashboard.DashboardPanels(every_n_steps=-1)

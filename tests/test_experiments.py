@@ -103,7 +103,7 @@ def test_row_evaluation_mode_and_networks(name, tmp_path):
     assert ("sim" in cfg.data.train_sources) is (cfg.loss.depth is True)
     assert ("real" in cfg.data.train_sources) is (name != "alhashim")
     model = hydra.utils.instantiate(cfg.model, _convert_="all")
-    assert (model.camera_head is None) is (name in HALF_SPHERE)
+    assert (not list(model.camera.parameters())) is (name in HALF_SPHERE)
     assert model.camera_cfg.model == ("half_sphere" if name in HALF_SPHERE else "learned")
     assert (model.pose_net is None) is (name == "alhashim")
     blending = name not in {"monodepth2_half_sphere", "monodepth2_half_sphere_sgt", "ablation_wo_blending"}

@@ -174,3 +174,40 @@ def test_bad_shapes():
         )
     with pytest.raises(ValueError, match="points: expected shape"):
         lower_boundary_loss(torch.rand(1, 2, 4, 4), torch.ones(1, 1, 4, 4, dtype=torch.bool), 0.5)
+
+
+def test_image_loss_is_the_blended_loss_of_each_lens_reconstruction():
+    """J_bimg at one scale = per target lens, the blended loss of its reconstructions (eq. jbimg):
+    with the identity transform and the same lens, a depth-independent warp reproduces the source."""
+    from depth360.cameras import HalfSphereCamera
+    from depth360.losses import blended_image_loss, image_loss, reconstructions
+
+    g = torch.Generator().manual_seed(0)
+    b, n, h, w = 2, 2, 32, 32
+    cams = [HalfSphereCamera(b) for _ in range(n)]
+    rays = [c.rays(h, w) for c in cams]
+    points = [r * (1 + torch.rand(b, 1, h, w, generator=g)) for r, _ in rays]
+    target = torch.rand(b, n, 3, h, w, generator=g)
+    sources = torch.rand(b, 1, n, 3, h, w, generator=g)
+    mask = torch.ones(b, n, 1, h, w, dtype=torch.bool)
+    scored = [v & mask[:, a] for a, (_, v) in enumerate(rays)]
+    eye = torch.eye(4)
+    warps = {"lens_transforms": [eye, eye], "source_lenses": [[0, 1], [0, 1]]}
+    T = eye.expand(b, 1, 4, 4)
+    got = image_loss(points, cams, T, sources, target, mask, scored, **warps)
+    recon, valid = reconstructions(points, cams, T, sources, mask, **warps)
+    assert torch.equal(got.recon, recon) and torch.equal(got.valid, valid)
+    assert got.recon.shape == (b, n, 2, 3, h, w)
+    for a in range(n):
+        want, choice = blended_image_loss(recon[:, a], valid[:, a], target[:, a], scored[a])
+        assert torch.equal(got.per_lens[a], want) and torch.equal(got.choices[a], choice)
+    # No motion: the same-lens reconstruction is the source image itself (inside the image circle).
+    inside = valid[:, 0, 0, 0] & rays[0][1][:, 0]
+    assert torch.allclose(
+        recon[:, 0, 0].permute(0, 2, 3, 1)[inside], sources[:, 0, 0].permute(0, 2, 3, 1)[inside], atol=1e-4
+    )
+    # Auto-masking: with sources equal to the target, the identity entries win and the loss vanishes.
+    same = target.unsqueeze(1)
+    masked = image_loss(points, cams, T, same, target, mask, scored, automask=True, **warps)
+    assert all(float(v) < 1e-4 for v in masked.per_lens)
+    assert all(int(c.max()) == 2 for c in masked.choices)  # index 2 = the identity entry

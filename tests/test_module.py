@@ -64,7 +64,7 @@ def test_full_objective_has_every_term_and_gradients(full):
     for v in {**real, **sim}.values():
         assert torch.isfinite(v) and float(v) >= 0
     full.zero_grad()
-    full.training_step(batch, 0).backward()
+    full.training_step(batch, 0)["loss"].backward()
     missing = [n for n, p in full.named_parameters() if p.grad is None]
     assert missing == []
 
@@ -197,7 +197,7 @@ def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     assert float(losses["J_lbl"]) > 0
     m.zero_grad()
     losses["J_lbl"].backward()
-    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera_head.parameters() if p.grad is not None)
+    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera.parameters() if p.grad is not None)
     depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
     assert depth_grad > 0
     assert (camera_grad > 0) == through_camera

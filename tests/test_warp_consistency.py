@@ -1,8 +1,8 @@
 """J_bimg ~ 0 when B's image is A's warped by the simulator's GT depth, pose and camera.
 
-This runs the module's own warp (:meth:`Depth360Module.reconstructions`, eq. trans) and blended
-loss on simulator frames with the true lenses (as "known" axisymmetric cameras), the GT Z-depth of
-A and the reference transform T_bar_AB from the velocities, and checks that a wrong pose, a wrong
+This runs J_bimg's own warp and blended loss (:func:`depth360.losses.image_loss`, eq. trans) on
+simulator frames with the true lenses (as "known" axisymmetric cameras), the GT Z-depth of A and the
+reference transform T_bar_AB from the velocities, and checks that a wrong pose, a wrong
 depth or a wrong camera make it clearly worse.
 """
 
@@ -10,7 +10,7 @@ import pytest
 import torch
 from helpers import clean_sim_sequences
 
-from depth360.losses import min_reprojection_loss, photometric_error
+from depth360.losses import image_loss
 from depth360.module import Depth360Module
 
 SIZE = 64
@@ -33,19 +33,18 @@ def frames(tmp_path_factory):
 
 
 def j_bimg(module, batch, depth, T_AB, **weights):
-    """J_bimg (sum over both target lenses) of GT-driven reconstructions."""
-    cams = module.predict_cameras(None, depth.shape[0], batch["flipped"])
+    """J_bimg (sum over both target lenses) of GT-driven reconstructions, through the loss function the
+    training step calls per scale (with the module's rig and blending)."""
+    cams = module.camera(None, depth.shape[0], batch["flipped"])
     points = [cams[a].rays(SIZE, SIZE)[0] * depth[:, a] for a in range(2)]
-    recon, valid = module.reconstructions(points, cams, T_AB, batch["sources"], batch["mask"])
-    total = 0.0
-    for a in range(2):
-        errors = torch.cat(
-            [photometric_error(recon[:, a, r], batch["target"][:, a], **weights) for r in range(2)], 1
-        )
-        scored = batch["mask"][:, a] & (batch["depth"][:, a] > 0) & cams[a].in_view(SIZE, SIZE)
-        loss, _, _ = min_reprojection_loss(errors, valid[:, a, :, 0], scored)
-        total += float(loss)
-    return total
+    scored = [
+        batch["mask"][:, a] & (batch["depth"][:, a] > 0) & cams[a].in_view(SIZE, SIZE) for a in range(2)
+    ]
+    warps = {"lens_transforms": [module.lens_transform(a) for a in range(2)], "source_lenses": [[0, 1]] * 2}
+    result = image_loss(
+        points, cams, T_AB, batch["sources"], batch["target"], batch["mask"], scored, **warps, **weights
+    )
+    return float(sum(result.per_lens))
 
 
 def module_with(camera, cx_shift=0.0):

@@ -20,3 +20,8 @@ last_checkpoint:
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
+# The W&B image panels of the training step (depth360.dashboard): every `every_n_steps` steps;
+# null takes model.log_images_every_n_steps (0 = never).
+dashboard:
+  _target_: depth360.dashboard.DashboardPanels
+  every_n_steps: null

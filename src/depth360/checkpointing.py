@@ -247,3 +247,12 @@ class LatestCheckpoint(ModelCheckpoint):
         name, num = self._stop or ("SIGTERM", int(signal.SIGTERM))
         path = self.last_model_path if self._last_global_step_saved == trainer.global_step else None
         raise TrainingStopped(name, num, trainer.global_step, path)
+
+
+def rename_legacy_keys(state_dict: dict, prefix: str, *args) -> None:
+    """A ``load_state_dict`` pre-hook of the module: checkpoints written before the camera providers
+    (depth360.cameras.providers) hold the learned camera head as ``camera_head.*``, now
+    ``camera.head.*``."""
+    old = prefix + "camera_head."
+    for key in [k for k in state_dict if k.startswith(old)]:
+        state_dict[prefix + "camera.head." + key[len(old) :]] = state_dict.pop(key)

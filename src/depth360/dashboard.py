@@ -1,10 +1,11 @@
-"""W&B dashboard panels: what a training step sees, drawn every ``model.log_images_every_n_steps``.
+"""W&B dashboard panels: what a training step sees, drawn every ``callbacks.dashboard.every_n_steps``.
 
 The loss terms (``train/J_*``), the learning rate (LearningRateMonitor) and the config (train.py's
 ``log_hyperparams``) reach W&B through Lightning. This module adds
 
-* :func:`log_training_panels` (called by ``Depth360Module.training_step``), one image per panel under
-  ``panels/``, of the first real sample of the batch:
+* :class:`DashboardPanels` (a Lightning callback, ``callbacks.dashboard``) calls
+  :func:`log_training_panels` every ``every_n_steps`` training steps with what the step returned: one
+  image per panel under ``panels/``, of the first real sample of the batch:
 
   - ``panels/input``: the target frame A, front | back lens;
   - ``panels/depth``: predicted depth of both lenses, colourised (inverse depth, magma, as
@@ -33,9 +34,11 @@ import sys
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import lightning as L
 import numpy as np
 import torch
 
+from depth360.cameras.lenses import lenses_from_camera_json
 from depth360.metrics import DEPTH_METRICS
 
 #: Panel colours (RGB in [0, 1]).
@@ -44,7 +47,6 @@ BACK_SOURCE = (0.1, 0.45, 1.0)
 IDENTITY = (0.55, 0.55, 0.55)
 FOOTPRINT = (0.1, 1.0, 0.2)
 LENS_COLOURS = ("tab:orange", "tab:blue")
-_NO_LENSES = object()
 
 
 # ---------------------------------------------------------------------------------------- loggers
@@ -202,22 +204,14 @@ def camera_figure(cameras: Sequence, true_lenses: Sequence | None, names=("front
     return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
 
-def _true_lenses(module, flipped: bool) -> list | None:
-    """The dataset's true lenses (camera.json of the real training set), cached on the module."""
-    lenses = getattr(module, "_dashboard_true_lenses", None)
-    if lenses is None:
-        lenses = _NO_LENSES
-        try:
-            from depth360.module import _lenses_from_camera_json
-
-            dm = module.trainer.datamodule
-            ds = (getattr(dm, "train_sets", None) or {}).get("real")
-            found = _lenses_from_camera_json(getattr(ds, "camera", None), module.n_lenses)
-            lenses = found or _NO_LENSES
-        except Exception:  # the panel is drawn without the true lens then
-            lenses = _NO_LENSES
-        module._dashboard_true_lenses = lenses
-    if lenses is _NO_LENSES:
+def _true_lenses(module, flipped: bool, cache: dict) -> list | None:
+    """The dataset's true lenses (camera.json of the real training set), looked up once (``cache``)."""
+    if "lenses" not in cache:
+        dm = getattr(getattr(module, "_trainer", None), "datamodule", None)
+        ds = (getattr(dm, "train_sets", None) or {}).get("real")
+        cache["lenses"] = lenses_from_camera_json(getattr(ds, "camera", None), module.n_lenses)
+    lenses = cache["lenses"]
+    if not lenses:
         return None
     if flipped:  # a mirrored sample sees the mirrored lens
         return [dataclasses.replace(lens, cx=-lens.cx) for lens in lenses]
@@ -226,8 +220,11 @@ def _true_lenses(module, flipped: bool) -> list | None:
 
 # ---------------------------------------------------------------------------------------- panels
 @torch.no_grad()
-def training_panels(module, batch: Mapping, extras: Mapping) -> dict[str, tuple[np.ndarray, str]]:
-    """``{key: (image, caption)}`` of the first real sample (see the module docstring)."""
+def training_panels(
+    module, batch: Mapping, extras: Mapping, cache: dict | None = None
+) -> dict[str, tuple[np.ndarray, str]]:
+    """``{key: (image, caption)}`` of the first real sample (see the module docstring); ``cache`` keeps
+    the dataset's true lenses between calls."""
     real = batch["real"]
     target, mask = real["target"][0], real["mask"][0]  # (L, 3, h, w), (L, 1, h, w)
     n = target.shape[0]
@@ -273,7 +270,7 @@ def training_panels(module, batch: Mapping, extras: Mapping) -> dict[str, tuple[
         panels["panels/footprint"] = (hstack(images), f"floor GT points of J_fcl (M_f): {count} pixels")
     if extras.get("cameras"):
         flipped = bool(real["flipped"][0]) if "flipped" in real else False
-        true = _true_lenses(module, flipped)
+        true = _true_lenses(module, flipped, {} if cache is None else cache)
         panels["panels/camera"] = (
             camera_figure(extras["cameras"], true, lens_names),
             f"{module.camera_cfg.model} camera" + (" vs the true lens (dashed)" if true else ""),
@@ -281,17 +278,47 @@ def training_panels(module, batch: Mapping, extras: Mapping) -> dict[str, tuple[
     return panels
 
 
-def log_training_panels(module, batch: Mapping, extras: Mapping) -> None:
-    """Log the image panels of a training step to W&B (no-op without a WandbLogger; rank 0 only)."""
+def log_training_panels(
+    module, batch: Mapping, extras: Mapping, cache: dict | None = None, step: int | None = None
+) -> None:
+    """Log the image panels of a training step to W&B (no-op without a WandbLogger; rank 0 only) at
+    ``step`` (default: the module's global step)."""
     logger = wandb_logger(module)
-    if logger is None or not _is_global_zero(module) or "real" not in batch:
+    if logger is None or not _is_global_zero(module) or "real" not in batch or not extras:
         return
     import wandb
 
-    panels = training_panels(module, batch, extras)
+    panels = training_panels(module, batch, extras, cache)
     logger.log_metrics(
-        {k: wandb.Image(img, caption=cap) for k, (img, cap) in panels.items()}, step=module.global_step
+        {k: wandb.Image(img, caption=cap) for k, (img, cap) in panels.items()},
+        step=module.global_step if step is None else step,
     )
+
+
+class DashboardPanels(L.Callback):
+    """Draw the training panels every ``every_n_steps`` steps (0 = never; None: the module's
+    ``log_images_every_n_steps``) from what the training step returned (``outputs["extras"]``)."""
+
+    def __init__(self, every_n_steps: int | None = None) -> None:
+        if every_n_steps is not None and every_n_steps < 0:
+            raise ValueError(f"every_n_steps: expected >= 0 (0 = never), got {every_n_steps}")
+        self.every_n_steps = every_n_steps
+        self._cache: dict = {}
+        self._step = 0
+
+    def period(self, pl_module) -> int:
+        if self.every_n_steps is not None:
+            return int(self.every_n_steps)
+        return int(pl_module.hparams.get("log_images_every_n_steps", 0) or 0)
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx: int) -> None:
+        self._step = trainer.global_step  # what the training step sees (before the optimiser step)
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx: int) -> None:
+        n = self.period(pl_module)
+        if not n or self._step % n or not isinstance(outputs, Mapping):
+            return
+        log_training_panels(pl_module, batch, outputs.get("extras") or {}, self._cache, self._step)
 
 
 # ---------------------------------------------------------------------------------------- tables
@@ -348,6 +375,7 @@ def finish_wandb_run() -> None:
 
 
 __all__ = [
+    "DashboardPanels",
     "camera_figure",
     "finish_wandb_run",
     "log_results_table",

@@ -26,6 +26,7 @@ import hydra
 import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from depth360.evaluation import run_test
 from depth360.inference import CONF_DIR, checkpoint_path, checkpoint_run_config, load_model
 from depth360.metrics import format_table
 
@@ -81,8 +82,7 @@ def run(cfg: DictConfig) -> dict[str, float]:
     L.seed_everything(cfg.seed, workers=True)
     datamodule = hydra.utils.instantiate(data, _convert_="all")
     trainer = hydra.utils.instantiate(cfg.trainer, logger=False, callbacks=[], _convert_="all")
-    trainer.test(model, datamodule=datamodule, verbose=False)
-    results = {k: float(v) for k, v in (getattr(model, "test_results", None) or {}).items()}
+    results = run_test(trainer, model, datamodule, verbose=False)
     if not results:
         raise RuntimeError(f"data: the test sets of {data._target_} produced no metrics (no test data?)")
     table = format_table(results)

@@ -210,12 +210,12 @@ class Depth360Deploy(nn.Module):
         self, module: Depth360Module, *, lookup: str | None = None, flip_average: bool | None = None
     ) -> None:
         super().__init__()
-        # The networks as submodules (their weights are the graph's parameters); the LightningModule
-        # itself is held outside the module tree (tracing probes every attribute of submodules, and a
-        # LightningModule's ``trainer`` raises when detached). Its fixed cameras are constants.
+        # The networks and the camera provider as submodules (their weights and buffers are the
+        # graph's); the LightningModule itself is held outside the module tree (tracing probes every
+        # attribute of submodules, and a LightningModule's ``trainer`` raises when detached).
         self.depth_encoder = module.depth_encoder
         self.depth_decoder = module.depth_decoder
-        self.camera_head = module.camera_head
+        self.camera = module.camera
         object.__setattr__(self, "_module", module)
         self.n_lenses = module.n_lenses
         self.lens_size = module.lens_size
@@ -232,11 +232,6 @@ class Depth360Deploy(nn.Module):
             names += ["K"]
         self.output_names: list[str] = names
 
-    @property
-    def input_shape(self) -> tuple[int, int, int]:
-        h, w = self.lens_size
-        return (3, h, self.n_lenses * w)
-
     def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, ...]:
         m = self._module
         n, (h, w) = self.n_lenses, self.lens_size
@@ -247,9 +242,9 @@ class Depth360Deploy(nn.Module):
         disp = self.depth_decoder(features)[0]
         depth = disp_to_depth(disp, m.min_depth, m.max_depth)[1].view(b, n, h, w)
         features_flip = None
-        if self.camera_model == "learned" and self.flip_average:
+        if self.camera.uses_features and self.flip_average:
             features_flip = self.depth_encoder(torch.flip(flat, dims=[-1]))[-1]
-        cameras = m.predict_cameras(features[-1], b, None, features_flip)
+        cameras = self.camera(features[-1], b, None, features_flip)
         if isinstance(cameras[0], AxisymmetricCamera):
             cameras = [c.with_lookup(self.lookup) for c in cameras]  # type: ignore[union-attr]
         rays, valid = [], []

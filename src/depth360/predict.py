@@ -49,6 +49,7 @@ from tqdm import tqdm
 
 from depth360.cameras import AxisymmetricCamera, CameraModel, PinholeCamera, pixel_grid, to_opencv_fisheye
 from depth360.cameras.lenses import normalised_to_pixel_K
+from depth360.config import LENS_NAMES
 from depth360.data.io import DataError, read_image, read_mask
 from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.inference import (
@@ -65,7 +66,7 @@ from depth360.inference import (
     spherical_to_lenses,
 )
 from depth360.io_ply import write_ply
-from depth360.module import LENS_NAMES, Depth360Module
+from depth360.module import Depth360Module
 
 log = logging.getLogger(__name__)
 

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from depth360.checkpointing import AtomicCheckpointIO, LatestCheckpoint, TrainingStopped
 from depth360.config_checks import ConfigError, check_ckpt_path, check_output_dir, check_types
 from depth360.data.io import DataError
+from depth360.evaluation import run_test
 from depth360.geometry import CameraRig
 from depth360.metrics import format_table
 from depth360.results import write_results
@@ -173,8 +174,7 @@ def run_and_collect(cfg: DictConfig) -> dict[str, float]:
             ckpt = best or None
         if ckpt is None and not trainer.fast_dev_run:
             log.info("no best checkpoint; testing the final weights")
-        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
-        results.update(getattr(model, "test_results", {}) or {})
+        results.update(run_test(trainer, model, datamodule, ckpt))
         table = format_table(results)
         print(
             f"\nDepth360 test results ({cfg.task_name}, {time.time() - start:.0f} s):\n{table}\n", flush=True

@@ -13,7 +13,13 @@ from depth360.cameras.base import CameraModel, in_image, pixel_grid, uv_to_pixel
 from depth360.cameras.export import OpenCVFisheye, to_opencv_fisheye
 from depth360.cameras.half_sphere import HalfSphereCamera
 from depth360.cameras.known import axisymmetric_from_lens, lens_rays, max_ray_angle_error, ray_angle_error
-from depth360.cameras.lenses import FAMILIES, Lens, normalised_to_pixel_K, pixels_to_normalised_K
+from depth360.cameras.lenses import (
+    FAMILIES,
+    Lens,
+    lenses_from_camera_json,
+    normalised_to_pixel_K,
+    pixels_to_normalised_K,
+)
 from depth360.cameras.pinhole import PinholeCamera
 
 __all__ = [
@@ -27,6 +33,7 @@ __all__ = [
     "axisymmetric_from_lens",
     "in_image",
     "lens_rays",
+    "lenses_from_camera_json",
     "max_ray_angle_error",
     "normalised_to_pixel_K",
     "pixel_grid",

@@ -313,3 +313,15 @@ class Lens:
             float(data.get("fov_deg", 180.0)),
             tuple(float(c) for c in data.get("k", ())),
         )
+
+
+def lenses_from_camera_json(data: dict | None, n_lenses: int) -> list[Lens] | None:
+    """The lenses of a dataset's ``camera.json`` (``{"lenses": {name: {"lens": {...}}}}``): front and
+    back for two lenses, the first listed for one; None when it names none or cannot be read."""
+    if not data or "lenses" not in data:
+        return None
+    names = ("front", "back")[:n_lenses] if n_lenses == 2 else tuple(data["lenses"])[:1]
+    try:
+        return [Lens.from_dict(data["lenses"][n]["lens"]) for n in names]
+    except (KeyError, TypeError, ValueError):
+        return None

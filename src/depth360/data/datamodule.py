@@ -22,6 +22,7 @@ from pathlib import Path
 import lightning as L
 from torch.utils.data import DataLoader, Dataset
 
+from depth360.contracts import EvalSet, EvalSetsMixin
 from depth360.data.distributed import eval_sampler
 from depth360.data.gs import GSSequenceDataset
 from depth360.data.io import DataError, report_skipped
@@ -31,7 +32,7 @@ from depth360.data.simpairs import SimPairsDataset
 log = logging.getLogger(__name__)
 
 
-class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
+class Depth360DataModule(EvalSetsMixin, ResumableTrainData, L.LightningDataModule):
     """GS-style sequences (``real``) and simulator pairs (``sim``).
 
     Args:
@@ -91,8 +92,8 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
             raise ValueError(f"data.builtin_sequences: expected 'real' or 'sim', got {builtin_sequences!r}")
         self.builtin_sequences = builtin_sequences
         self.train_sets: dict[str, Dataset] = {}
-        self.val_sets: list[tuple[str, Dataset]] = []
-        self.test_sets: list[tuple[str, Dataset]] = []
+        self.val_sets: list[EvalSet] = []
+        self.test_sets: list[EvalSet] = []
         if self.real_root is None and self.sim_root is None and self.builtin is None:
             raise ValueError(
                 "data: set real_root and/or sim_root, or builtin to use the built-in simulator data"
@@ -153,18 +154,22 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
                     )
                 self.train_sets["sim"] = SimPairsDataset(sim, "train", flip_prob=self.flip_prob, **common)
         if stage in (None, "fit", "validate"):
-            self.val_sets = [("sim", SimPairsDataset(sim, "val", **common))] if sim is not None else []
+            self.val_sets = (
+                [_depth_set("sim", SimPairsDataset(sim, "val", **common))] if sim is not None else []
+            )
         if stage in (None, "test"):
             self.test_sets = []
             if sim is not None:
-                self.test_sets.append(("sim", SimPairsDataset(sim, "test", **common)))
+                self.test_sets.append(_depth_set("sim", SimPairsDataset(sim, "test", **common)))
             if real is not None and _has_eval_depth(real):
-                self.test_sets.append(("real", GSSequenceDataset(real, "test", mode="eval", **common)))
+                self.test_sets.append(
+                    _depth_set("real", GSSequenceDataset(real, "test", mode="eval", **common))
+                )
         report_skipped(self.skipped(), f"data (stage {getattr(stage, 'value', stage) or 'all'})")
 
     def dataset_rig(self):
         """``(where, CameraRig)`` of the GS-style data (``dataset.yaml``'s ``rig``), or None."""
-        sets = list(self.train_sets.values()) + [d for _, d in self.val_sets + self.test_sets]
+        sets = list(self.train_sets.values()) + [s.dataset for s in self.val_sets + self.test_sets]
         for d in sets:
             if isinstance(d, GSSequenceDataset):
                 return f"{d.root / 'dataset.yaml'}", d.rig
@@ -172,29 +177,15 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
 
     def set_rig(self, rig) -> None:
         """Use ``rig`` for the velocity poses of every GS-style set (``rig_mismatch=warn``)."""
-        sets = list(self.train_sets.values()) + [d for _, d in self.val_sets + self.test_sets]
+        sets = list(self.train_sets.values()) + [s.dataset for s in self.val_sets + self.test_sets]
         for d in sets:
             if isinstance(d, GSSequenceDataset):
                 d.rig = rig
 
     def skipped(self) -> list[str]:
         """Bad frames dropped at setup (``on_error=skip``)."""
-        sets = list(self.train_sets.values()) + [d for _, d in self.val_sets + self.test_sets]
+        sets = list(self.train_sets.values()) + [s.dataset for s in self.val_sets + self.test_sets]
         return [s for d in sets for s in getattr(d, "skipped", [])]
-
-    def test_names(self) -> list[str]:
-        return [name for name, _ in self.test_sets]
-
-    def val_names(self) -> list[str]:
-        return [name for name, _ in self.val_sets]
-
-    def test_kinds(self) -> list[str]:
-        """``depth`` for depth-metric test sets (``pose`` would be an ATE snippet set)."""
-        return ["depth"] * len(self.test_sets)
-
-    def test_cameras(self) -> list[dict | None]:
-        """The true camera (``camera.json``) of each test set, where known."""
-        return [getattr(d, "camera", None) for _, d in self.test_sets]
 
     # ------------------------------------------------------------------ loaders
     def _loader(self, dataset: Dataset, batch_size: int, shuffle: bool) -> DataLoader:
@@ -224,10 +215,19 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
         return self.resumable_loader(self.train_sets, sizes, where, self.num_workers)
 
     def val_dataloader(self) -> list[DataLoader]:
-        return [self._loader(self._eval_subset(d), self.eval_batch_size, False) for _, d in self.val_sets]
+        return [
+            self._loader(self._eval_subset(d.dataset), self.eval_batch_size, False) for d in self.val_sets
+        ]
 
     def test_dataloader(self) -> list[DataLoader]:
-        return [self._loader(self._eval_subset(d), self.eval_batch_size, False) for _, d in self.test_sets]
+        return [
+            self._loader(self._eval_subset(d.dataset), self.eval_batch_size, False) for d in self.test_sets
+        ]
+
+
+def _depth_set(name: str, dataset: Dataset) -> EvalSet:
+    """A depth evaluation set with its dataset's true camera (``camera.json``), where known."""
+    return EvalSet(name, dataset, "depth", getattr(dataset, "camera", None))
 
 
 def _has_eval_depth(root: Path) -> bool:

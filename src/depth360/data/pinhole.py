@@ -33,6 +33,7 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, Sampler, SequentialSampler
 
 from depth360.cameras import Lens, normalised_to_pixel_K
+from depth360.contracts import EvalSet, EvalSetsMixin
 from depth360.data.distributed import eval_sampler
 from depth360.data.io import (
     DataError,
@@ -347,23 +348,13 @@ class EvalSubset(Dataset):
 
 
 # ----------------------------------------------------------------------------------- datamodule
-@dataclass
-class EvalSet:
-    """An evaluation set of a data module: name, dataset, kind (``depth`` or ``pose``), true camera."""
-
-    name: str
-    dataset: Dataset
-    kind: str = "depth"
-    camera: dict | None = None
-
-
-class SingleCameraDataModule(ResumableTrainData, L.LightningDataModule):
+class SingleCameraDataModule(EvalSetsMixin, ResumableTrainData, L.LightningDataModule):
     """The Lightning interface shared by the single-camera data modules.
 
     Subclasses build their datasets in :meth:`build_train`, :meth:`build_val` and :meth:`build_test`;
     this class checks nothing itself and serves the loaders in the interface of
     :class:`depth360.data.Depth360DataModule`: training batches ``{"real": ...}``, validation and
-    test loaders with ``val_names()``, ``test_names()``, ``test_kinds()``, ``test_cameras()``.
+    test loaders with their :class:`~depth360.contracts.EvalSet` s (``eval_sets(stage)``).
 
     Args:
         lens_size: ``(h, w)`` network input.
@@ -421,21 +412,6 @@ class SingleCameraDataModule(ResumableTrainData, L.LightningDataModule):
         if stage in (None, "test"):
             self.test_sets = self.build_test()
         report_skipped(self.skipped(), f"data (stage {getattr(stage, 'value', stage) or 'all'})")
-
-    def val_names(self) -> list[str]:
-        return [s.name for s in self.val_sets]
-
-    def val_kinds(self) -> list[str]:
-        return [s.kind for s in self.val_sets]
-
-    def test_names(self) -> list[str]:
-        return [s.name for s in self.test_sets]
-
-    def test_kinds(self) -> list[str]:
-        return [s.kind for s in self.test_sets]
-
-    def test_cameras(self) -> list[dict | None]:
-        return [s.camera for s in self.test_sets]
 
     def skipped(self) -> list[str]:
         sets = [self.train_set] + [s.dataset for s in self.val_sets + self.test_sets]

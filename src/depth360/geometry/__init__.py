@@ -1,6 +1,6 @@
 """Geometry: rigid transforms, the camera rig, velocity integration and the robot footprint."""
 
-from depth360.geometry.footprint import footprint_disc, footprint_points, sparse_depth
+from depth360.geometry.footprint import footprint_depth, footprint_disc, footprint_points, sparse_depth
 from depth360.geometry.rig import CameraRig
 from depth360.geometry.transforms import (
     invert_transform,
@@ -21,6 +21,7 @@ from depth360.geometry.unicycle import (
 __all__ = [
     "CameraRig",
     "compose_se2",
+    "footprint_depth",
     "footprint_disc",
     "footprint_points",
     "integrate_trajectory",

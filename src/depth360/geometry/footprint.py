@@ -13,6 +13,7 @@ import math
 import torch
 
 from depth360.cameras.base import CameraModel, uv_to_pixel_index
+from depth360.geometry.transforms import transform_points
 from depth360.geometry.unicycle import se2_to_matrix
 from depth360.utils.checks import check_shape
 
@@ -78,3 +79,29 @@ def sparse_depth(
     mask = torch.isfinite(depth)
     depth = torch.where(mask, depth, torch.zeros_like(depth))
     return depth.reshape(b, 1, height, width), mask.reshape(b, 1, height, width)
+
+
+def footprint_depth(
+    poses: torch.Tensor,
+    valid: torch.Tensor,
+    disc: torch.Tensor,
+    T_robot_to_lens: torch.Tensor,
+    camera: CameraModel,
+    height: int,
+    width: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sparse footprint depth D_bar of one lens (eq. dabar) through its camera.
+
+    Args:
+        poses: ``(B, K, 3)`` robot poses within +-M_r steps in robot frame A; valid ``(B, K)`` bool.
+        disc: ``(P, 3)`` footprint disc; T_robot_to_lens ``(4, 4)`` robot frame -> the lens's frame.
+
+    Returns:
+        depth ``(B, 1, H, W)`` (Z, 0 where empty) and mask ``(B, 1, H, W)`` (``M_f``).
+    """
+    pts = footprint_points(poses, disc)  # (B, 3, K * P)
+    keep = valid.repeat_interleave(disc.shape[0], dim=1).unsqueeze(1)  # (B, 1, K * P)
+    pts = transform_points(T_robot_to_lens.unsqueeze(0).expand(poses.shape[0], 4, 4), pts)
+    # Steps outside the sequence: put their points behind the lens, where projection rejects them.
+    pts = torch.where(keep, pts, torch.tensor([0.0, 0.0, -1.0], device=pts.device).view(1, 3, 1))
+    return sparse_depth(camera, pts, height, width)

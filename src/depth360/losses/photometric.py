@@ -9,9 +9,14 @@ a sampled Gaussian (sigma 1.5), monodepth2's a box: the two differ by a few perc
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import kornia
 import torch
+import torch.nn.functional as F
 
+from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.utils.checks import check_shape
 
 #: Error given to reconstructions that sample outside the source's valid pixels, so that the
@@ -123,3 +128,107 @@ def blended_image_loss(
         src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
     loss, _, choice = min_reprojection_loss(torch.cat(errors, 1), src_valid, scored)
     return loss, choice
+
+
+def reconstructions(
+    points: Sequence[torch.Tensor],
+    cameras: Sequence,
+    T_AB: torch.Tensor,
+    sources: torch.Tensor,
+    source_mask: torch.Tensor,
+    lens_transforms: Sequence[torch.Tensor],
+    source_lenses: Sequence[Sequence[int]],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The reconstructions I_hat^{B^beta}_{A^alpha} of every target lens (eq. trans):
+    Q^{B^beta}_{A^alpha} = T_beta T_AB T_alpha^-1 Q_{A^alpha}, projected by lens beta's camera and
+    sampled from I_{B^beta}.
+
+    Args:
+        points: per target lens alpha, ``(B, 3, h, w)`` points Q_{A^alpha} in lens alpha's frame.
+        cameras: per lens, its camera (the camera of lens beta projects into I_{B^beta}).
+        T_AB: ``(B, S, 4, 4)`` A^f -> B^f for each source frame.
+        sources: ``(B, S, L, 3, h, w)`` source images.
+        source_mask: ``(B, L, 1, h, w)`` bool mask M of each lens (valid source pixels).
+        lens_transforms: per lens, ``(4, 4)`` front lens frame -> that lens's frame (T_alpha).
+        source_lenses: per target lens, the lenses of B that reconstruct it.
+
+    Returns:
+        recon ``(B, L, R, 3, h, w)`` and valid ``(B, L, R, 1, h, w)`` with R = S x (number of
+        source lenses), ordered source-frame-major.
+    """
+    recon, valid = [], []
+    n_src = sources.shape[1]
+    for alpha, q in enumerate(points):
+        T_alpha_inv = invert_transform(lens_transforms[alpha].unsqueeze(0))[0]
+        rec_a, val_a = [], []
+        for s in range(n_src):
+            for beta in source_lenses[alpha]:
+                T = lens_transforms[beta] @ T_AB[:, s] @ T_alpha_inv  # (B, 4, 4)
+                grid, in_view = cameras[beta].project(transform_points(T, q))
+                img = F.grid_sample(sources[:, s, beta], grid, padding_mode="border", align_corners=False)
+                src_ok = F.grid_sample(
+                    source_mask[:, beta].to(img.dtype), grid, mode="nearest", align_corners=False
+                )
+                rec_a.append(img)
+                val_a.append(in_view & (src_ok > 0.5))
+        recon.append(torch.stack(rec_a, 1))
+        valid.append(torch.stack(val_a, 1))
+    return torch.stack(recon, 1), torch.stack(valid, 1)
+
+
+@dataclass
+class ImageLoss:
+    """J_bimg at one scale: the loss of each target lens, the reconstructions and the blend choices."""
+
+    #: per target lens, its J_bimg (eq. jbimg) at this scale
+    per_lens: list[torch.Tensor]
+    #: ``(B, L, R, 3, h, w)`` reconstructions and ``(B, L, R, 1, h, w)`` their validity
+    recon: torch.Tensor
+    valid: torch.Tensor
+    #: per target lens, the per-pixel choice ``(B, 1, h, w)`` (see :func:`blended_image_loss`)
+    choices: list[torch.Tensor]
+
+
+def image_loss(
+    points: Sequence[torch.Tensor],
+    cameras: Sequence,
+    T_AB: torch.Tensor,
+    sources: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    scored: Sequence[torch.Tensor],
+    *,
+    lens_transforms: Sequence[torch.Tensor],
+    source_lenses: Sequence[Sequence[int]],
+    automask: bool = False,
+    ssim_weight: float = 0.85,
+    l1_weight: float = 0.15,
+) -> ImageLoss:
+    """J_bimg at one scale: the reconstructions of every target lens from the sources (eq. trans,
+    :func:`reconstructions`), then each lens's blended loss (:func:`blended_image_loss`), with the
+    unwarped sources as auto-masking's identity entries when ``automask``.
+
+    Args:
+        points: per target lens, ``(B, 3, h, w)`` points Q_{A^alpha} (f_backproj of this scale's depth).
+        cameras: per lens, its camera.
+        T_AB: ``(B, S, 4, 4)`` A^f -> B^f for each source frame.
+        sources: ``(B, S, L, 3, h, w)`` source images; target ``(B, L, 3, h, w)``.
+        mask: ``(B, L, 1, h, w)`` bool mask M (valid source pixels).
+        scored: per target lens, ``(B, 1, h, w)`` bool pixels to score (M and the camera's view).
+        lens_transforms, source_lenses: see :func:`reconstructions`.
+    """
+    recon, valid = reconstructions(points, cameras, T_AB, sources, mask, lens_transforms, source_lenses)
+    per_lens, choices = [], []
+    for a in range(len(points)):
+        loss_a, choice = blended_image_loss(
+            recon[:, a],
+            valid[:, a],
+            target[:, a],
+            scored[a],
+            identity_sources=sources[:, :, a] if automask else None,
+            ssim_weight=ssim_weight,
+            l1_weight=l1_weight,
+        )
+        per_lens.append(loss_a)
+        choices.append(choice)
+    return ImageLoss(per_lens, recon, valid, choices)

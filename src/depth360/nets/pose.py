@@ -127,3 +127,20 @@ class PoseNet(nn.Module):
             )
         axis_angle, translation = self.decoder(self.encoder(torch.cat([image_a, image_b], dim=1)))
         return axis_angle[:, 0, 0], translation[:, 0, 0]
+
+
+def ordered_pose(
+    pose_net: PoseNet, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor
+) -> torch.Tensor:
+    """T (target -> source points) of ``(B, 3, H, W)`` views and the source's frame ``offset (B,)``.
+
+    As monodepth2, the pose net always sees the pair in temporal order and the transform is
+    inverted for sources before the target.
+    """
+    from depth360.geometry.transforms import invert_transform, pose_from_axis_angle
+
+    before = (offset < 0).view(-1, 1, 1, 1)
+    first, second = torch.where(before, source, target), torch.where(before, target, source)
+    axis_angle, translation = pose_net(first, second)
+    T = pose_from_axis_angle(axis_angle, translation)
+    return torch.where(before.view(-1, 1, 1), invert_transform(T), T)

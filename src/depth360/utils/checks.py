@@ -12,7 +12,8 @@ once already (shape checks always run).
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
 
 import torch
 
@@ -104,3 +105,13 @@ def check_range(
             raise ValueError(f"{name}: expected {what or 'values'} {op} {low}, got min {float(x.min()):.6g}")
     if high is not None and bool((x > high).any()):
         raise ValueError(f"{name}: expected {what or 'values'} <= {high}, got max {float(x.max()):.6g}")
+
+
+def validate_batch(batch: Mapping[str, Any], prefix: str = "batch") -> None:
+    """NaN/inf anywhere in a (nested) batch is an error naming the field (before it poisons the weights)."""
+    for key, value in batch.items():
+        name = f"{prefix}.{key}"
+        if isinstance(value, Mapping):
+            validate_batch(value, name)
+        elif isinstance(value, torch.Tensor) and value.is_floating_point():
+            check_finite(name, value)

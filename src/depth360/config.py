@@ -1,0 +1,207 @@
+"""The config dataclasses of :class:`~depth360.module.Depth360Module` (``camera``, ``loss``, ``optim``,
+``augment``, ``evaluation``) and the names every part of the model shares (lenses, metric views).
+
+Each dataclass checks its values in ``__post_init__``; :func:`from_mapping` builds one from a plain
+mapping (the Hydra config's group) and rejects unknown keys by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+
+# ---------------------------------------------------------------------------------------- configs
+def from_mapping(cls, data: Mapping | None, where: str):
+    """Build a config dataclass, rejecting unknown keys by name."""
+    data = dict(data or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(names)}")
+    return cls(**data)
+
+
+@dataclass
+class CameraConfig:
+    """Which camera model the warps use.
+
+    ``model``: ``learned`` (the paper's axisymmetric model predicted by f_cam per image),
+    ``known`` (axisymmetric from calibrated lenses, the "known" rows: equal-interval b, fixed h, r, o),
+    ``half_sphere`` (the monodepth2 baseline's model, eqs. XY_app/xy_app), ``pinhole`` (fixed K).
+    """
+
+    model: str = "learned"
+    n_segments: int = 32
+    r_range: tuple[float, float] = (0.5, 1.5)
+    o_range: float = 1.0
+    slope_scale: float | None = None
+    min_width: float = 0.02
+    lookup: str = "active"
+    #: ``known``: one lens dict per lens (``Lens.to_dict()``), e.g. ``{front: {...}, back: {...}}``.
+    known: dict | None = None
+    #: ``pinhole``: normalised (fx, fy, cx, cy) (see depth360.cameras.lenses).
+    pinhole: tuple[float, float, float, float] | None = None
+    #: ``pinhole``: take each sample's intrinsics from the batch (``intrinsics (B, L, 4)``, e.g. KITTI's
+    #: calib files or Cityscapes' camera JSON) instead of ``pinhole``.
+    pinhole_from_batch: bool = False
+    #: Average the prediction of an image and of its horizontal flip at evaluation (ExAug release).
+    flip_average_at_eval: bool = True
+
+    def __post_init__(self) -> None:
+        if self.model not in ("learned", "known", "half_sphere", "pinhole"):
+            raise ValueError(
+                f"camera.model: expected learned, known, half_sphere or pinhole, got {self.model!r}"
+            )
+        if self.model == "known" and not self.known:
+            raise ValueError("camera.known: the 'known' camera needs one lens dict per lens (front, back)")
+        if (
+            self.model == "pinhole"
+            and not self.pinhole_from_batch
+            and (self.pinhole is None or len(self.pinhole) != 4)
+        ):
+            raise ValueError("camera.pinhole: expected normalised (fx, fy, cx, cy)")
+        self.r_range = tuple(self.r_range)  # type: ignore[assignment]
+
+
+@dataclass
+class LossConfig:
+    """Weights and switches of J (paper values by default, NOTES §1, §4)."""
+
+    ssim_weight: float = 0.85
+    l1_weight: float = 0.15
+    lambda_depth: float = 1.0
+    lambda_floor: float = 0.1
+    lambda_pose: float = 1.0
+    lambda_smooth: float = 0.001
+    image: bool = True  # J_bimg
+    depth: bool = True  # J_depth (simulator GT)
+    fcl: bool = True  # J_fcl
+    lbl: bool = True  # J_lbl
+    pose: bool = True  # J_pose
+    smooth: bool = True  # J_sm
+    blending: bool = True  # min over B's front and back lens; False: same lens only
+    automask: bool = False  # monodepth2's auto-masking (single-camera mode)
+    scales: tuple[int, ...] = (0, 1, 2, 3)
+    #: Let J_lbl's gradient reach the camera (the paper: J_lbl is a function of the point cloud, so of
+    #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
+    #: lens closer to the truth and cost depth accuracy (README, "Design decisions").
+    lbl_camera_grad: bool = True
+    footprint_diameter: float = 0.5
+    footprint_points: int = 1400
+    depth_l1_weight: float = 0.1  # Alhashim et al.'s weights
+    depth_grad_weight: float = 1.0
+    depth_ssim_weight: float = 1.0
+
+    def term_weights(self) -> dict[str, float]:
+        """The weight of each term of J (eq. jall)."""
+        return {
+            "J_bimg": 1.0,
+            "J_depth": self.lambda_depth,
+            "J_fcl": self.lambda_floor,
+            "J_lbl": self.lambda_floor,
+            "J_pose": self.lambda_pose,
+            "J_sm": self.lambda_smooth,
+        }
+
+    def depth_weights(self) -> dict[str, float]:
+        """The weights of J_depth's parts (:func:`depth360.losses.alhashim_depth_loss`)."""
+        return {
+            "l1_weight": self.depth_l1_weight,
+            "grad_weight": self.depth_grad_weight,
+            "ssim_weight": self.depth_ssim_weight,
+        }
+
+    def __post_init__(self) -> None:
+        self.scales = tuple(int(s) for s in self.scales)
+        if not self.scales or min(self.scales) < 0 or max(self.scales) > 3:
+            raise ValueError(f"loss.scales: expected a non-empty subset of 0..3, got {self.scales}")
+
+
+@dataclass
+class EvalConfig:
+    min_depth: float = 1e-3
+    max_depth: float = 20.0
+    #: The ``z80`` view: Z-depth of the rays within this angle of the optical axis.
+    z_max_angle_deg: float = 80.0
+    #: Oracle and constant rows beside every test table (same metric path as the model's).
+    reference_rows: bool = True
+    #: Report metrics both without and with median scaling (the paper's † rows use the latter).
+    median_scaling: tuple[bool, ...] = (False, True)
+    camera_error_size: int = 256
+
+
+@dataclass
+class OptimConfig:
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    #: StepLR after this many epochs (monodepth2: 15 of 20); None keeps the rate constant.
+    step_size: int | None = None
+    gamma: float = 0.1
+    #: Learning rate of the camera head relative to ``lr`` (1 = the paper's single rate).
+    camera_lr_scale: float = 1.0
+    #: Steps during which the camera head is frozen at its initial (mid-range) lens while the depth
+    #: and pose networks find their feet (0 = train it from the start, as the paper).
+    camera_warmup_steps: int = 0
+
+    def make_optimizer(self, parameters: Iterable, camera: Iterable):
+        """Adam over ``parameters`` with the camera's in a group of their own (``camera_lr_scale``), and
+        the StepLR schedule when ``step_size`` is set (Lightning's ``configure_optimizers`` value)."""
+        import torch
+
+        camera = list(camera)
+        camera_ids = {id(p) for p in camera}
+        groups = [{"params": [p for p in parameters if id(p) not in camera_ids], "name": "networks"}]
+        if camera:
+            groups.append({"params": camera, "lr": self.lr * self.camera_lr_scale, "name": "camera"})
+        # The fused kernel is exact Adam, one pass over the parameters instead of several.
+        opt = torch.optim.Adam(groups, lr=self.lr, weight_decay=self.weight_decay, fused=True)
+        if self.step_size is None:
+            return opt
+        sched = torch.optim.lr_scheduler.StepLR(opt, step_size=self.step_size, gamma=self.gamma)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "epoch"}}
+
+
+@dataclass
+class AugmentConfig:
+    """monodepth2's colour augmentation of the network inputs (the loss targets stay unchanged)."""
+
+    color_prob: float = 0.5
+    brightness: float = 0.2
+    contrast: float = 0.2
+    saturation: float = 0.2
+    hue: float = 0.1
+
+
+LENS_NAMES = ("front", "back")
+#: Depth views of every evaluation set: ``main`` (range where GT range exists - the headline on
+#: fisheye data - else Z), ``z80`` (Z-depth of rays within ``z_max_angle_deg`` of the axis), ``z``
+#: (Z over the whole image circle: the paper's metric, secondary), ``floor`` (main, floor pixels).
+EVAL_VIEWS = ("main", "z80", "z", "floor")
+#: Reference rows of the test tables (see :meth:`Depth360Module._reference_views`).
+REFERENCE_VIEWS = ("oracle", "oracle_z80", "constant", "constant_z80")
+
+
+def check_model_args(
+    lens_size, n_lenses, depth_output, pose_input, pose_source, min_depth, max_depth, init_depth
+) -> tuple[int, int]:
+    """Check the module's scalar arguments by name; returns ``lens_size`` as ints."""
+    if n_lenses not in (1, 2):
+        raise ValueError(f"n_lenses: expected 1 or 2, got {n_lenses}")
+    if pose_input not in ("spherical", "front"):
+        raise ValueError(f"pose_input: expected 'spherical' or 'front', got {pose_input!r}")
+    size = (int(lens_size[0]), int(lens_size[1]))
+    if size[0] % 32 or size[1] % 32 or min(size) < 64:
+        # The decoder's reflection padding needs >= 2 pixels at the encoder's stride 32.
+        raise ValueError(f"lens_size: expected multiples of 32 and >= 64, got {size}")
+    if depth_output not in ("range", "z"):
+        raise ValueError(f"model.depth_output: expected 'range' or 'z', got {depth_output!r}")
+    if pose_source not in ("net", "reference"):
+        raise ValueError(f"model.pose_source: expected 'net' or 'reference', got {pose_source!r}")
+    if init_depth is not None and not float(min_depth) < float(init_depth) < float(max_depth):
+        raise ValueError(
+            f"model.init_depth: expected a depth inside (min_depth, max_depth) = "
+            f"({float(min_depth)}, {float(max_depth)}), got {init_depth}"
+        )
+    return size
