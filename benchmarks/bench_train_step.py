@@ -1,6 +1,6 @@
 """Benchmark: one training step of the full objective at the paper's resolution and batch.
 
-Paper setting (NOTES §1): 128 x 128 per lens, 12 real (A + one source B, both lenses) + 12 simulator
+Paper setting (docs/design.md §1): 128 x 128 per lens, 12 real (A + one source B, both lenses) + 12 simulator
 samples, N_b = 32, all terms of J, 4 scales. Prints seconds per step (median of a few), peak tensor
 memory of a step, and the share of the step spent in the camera model, measured by replaying the
 step's camera calls alone (rays of both lenses, then per scale the projections of the four

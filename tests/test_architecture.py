@@ -88,3 +88,26 @@ def test_module_is_thin():
     ):
         assert banned not in source, banned
     assert "depth360.dashboard" not in import_graph()["depth360.module"]
+
+
+def test_the_repository_stands_alone():
+    """No file points outside the checkout (a clone has nothing beside it); the design notes are here."""
+    root = PKG.parents[1]
+    assert (root / "docs" / "design.md").is_file()
+    outside = ("../" + "shared", "NOTES" + " §", "/work" + "/")
+    suffixes = {".py", ".md", ".yaml", ".yml", ".toml", ".sh", ".ipynb", ".cfg", ".txt", ""}
+    found = []
+    for path in root.rglob("*"):
+        parts = path.relative_to(root).parts
+        if (
+            not path.is_file()
+            or parts[0].startswith(".")
+            or "egg-info" in str(path)
+            or path.suffix not in suffixes
+        ):
+            continue
+        if parts[0] in ("outputs", "multirun", "wandb", "lightning_logs", "data_cache", "runs"):
+            continue
+        text = path.read_text(errors="replace")
+        found += [f"{path.relative_to(root)}: {s}" for s in outside if s in text]
+    assert found == []

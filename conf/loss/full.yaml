@@ -1,4 +1,4 @@
-# J = J_bimg + l_d J_depth + l_f (J_fcl + J_lbl) + l_p J_pose + l_s J_sm (paper values, NOTES §1, §4).
+# J = J_bimg + l_d J_depth + l_f (J_fcl + J_lbl) + l_p J_pose + l_s J_sm (paper values, docs/design.md §1, §4).
 # The paper writes 0.85 on L1 / 0.15 on SSIM but follows monodepth2, which puts 0.85 on SSIM.
 ssim_weight: 0.85
 l1_weight: 0.15

@@ -67,7 +67,7 @@ class CameraConfig:
 
 @dataclass
 class LossConfig:
-    """Weights and switches of J (paper values by default, NOTES §1, §4)."""
+    """Weights and switches of J (paper values by default, docs/design.md §1, §4)."""
 
     ssim_weight: float = 0.85
     l1_weight: float = 0.15

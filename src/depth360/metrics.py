@@ -6,7 +6,7 @@ over the valid GT pixels, then averaged over images. ``median_scaling`` multipli
 one image (both lenses' pixels together, one scale).
 
 :class:`MeanCamera` accumulates the predicted camera parameters of a test set, so the learned lens
-can be compared with the true one (ray-angle error over the image circle, NOTES §6).
+can be compared with the true one (ray-angle error over the image circle, docs/design.md §6).
 """
 
 from __future__ import annotations

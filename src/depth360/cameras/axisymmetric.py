@@ -203,7 +203,7 @@ class AxisymmetricCamera(CameraModel):
 
         Args:
             params: ``(B, 2 N + 4)`` values in (0, 1): ``N`` segment widths, ``N`` slope increments,
-                ``(r_x, r_y)``, ``(o_x, o_y)`` (the layout of NOTES §3).
+                ``(r_x, r_y)``, ``(o_x, o_y)`` (the layout of docs/design.md §3).
             r_range: ``r = r_min + (r_max - r_min) * s``.
             o_range: ``o = o_range * (2 s - 1)``.
             slope_scale: slope magnitude per unit increment; ``None`` uses ``pi / N`` so that the
@@ -212,7 +212,7 @@ class AxisymmetricCamera(CameraModel):
 
         The construction guarantees the model's constraints for any input: ``b`` runs from 0 to 1
         (normalised cumulative widths), slope magnitudes are cumulative sums of positive increments
-        (concave, non-increasing), ``h_N = 0`` and the height scale is free (NOTES §3).
+        (concave, non-increasing), ``h_N = 0`` and the height scale is free (docs/design.md §3).
         """
         dims = check_shape("params", params, ("B", "P"))
         if dims["P"] < 6 or (dims["P"] - 4) % 2:

@@ -2,7 +2,7 @@
 
     python -m depth360.data.import_theta input=<video | image folder> velocities=<csv> out=<dir>
 
-Each 1280x720 live-stream frame holds two fisheye circles (NOTES §5): front centre (310, 321), back
+Each 1280x720 live-stream frame holds two fisheye circles (docs/design.md §5): front centre (310, 321), back
 centre (971, 321), radius 280 px. Each lens's ``2r x 2r`` square around its centre is transposed
 and flipped (front: about the vertical axis, OpenCV flip code 1; back: about the horizontal axis,
 code 0), resized to 128x128, and the two are written side by side (front | back, 256x128) as in the

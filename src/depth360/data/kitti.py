@@ -7,7 +7,7 @@ Layout (docs/datasets.md): ``<root>/<date>/calib_cam_to_cam.txt``, ``calib_velo_
 ``train_files.txt`` and ``val_files.txt`` (e.g. ``eigen_zhou``) or ``test_files.txt`` (``eigen``).
 
 Training uses frames -1 and +1 as sources of target 0, resized (squashed) to 640x192 as monodepth2.
-Evaluation follows the Eigen protocol (NOTES §5): GT from the velodyne (:mod:`depth360.data.calib`),
+Evaluation follows the Eigen protocol (docs/design.md §5): GT from the velodyne (:mod:`depth360.data.calib`),
 exported once for the test split to ``gt_depths.npz`` (``python -m depth360.data.kitti export_gt``),
 compared at its full size inside the Garg crop, capped at 80 m, median-scaled per image (the module
 resizes the prediction to the GT size and ANDs ``eval_mask`` into the mask). Validation computes the

@@ -1,6 +1,6 @@
 """The robot footprint: floor points under the robot's past and future positions (J_fcl).
 
-``Q_foot`` is a disc of floor points (diameter 0.5 m, 1400 points, NOTES §1) placed at the robot
+``Q_foot`` is a disc of floor points (diameter 0.5 m, 1400 points, docs/design.md §1) placed at the robot
 positions within +-M_r steps of frame A, expressed in robot frame A. Projected through a camera it
 gives the sparse GT depth ``D_bar`` of eq. (dabar) and its mask ``M_f``: where several points fall
 in one pixel the nearest (smallest Z) wins.

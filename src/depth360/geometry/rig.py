@@ -1,6 +1,6 @@
 """The robot's spherical camera rig: front/back lens frames and the robot base frame.
 
-Conventions (NOTES §2): lens frames x right, y down, z forward; the back lens frame is the front
+Conventions (docs/design.md §2): lens frames x right, y down, z forward; the back lens frame is the front
 frame turned 180 degrees about y (paper: "opposite around y") plus an optional lens-to-lens
 translation. The robot frame is REP-103 (x forward, y left, z up) with its origin on the floor under
 the base centre; the camera centre is ``h_cam`` above the floor and ``l_cam`` ahead of the base.

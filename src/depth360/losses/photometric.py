@@ -3,7 +3,7 @@
 The per-pixel error is ``ssim_weight * d_ssim + l1_weight * |I - I_hat|`` averaged over colour
 channels, with ``d_ssim = clamp((1 - SSIM) / 2, 0, 1)`` from kornia's 3x3 SSIM map. The paper
 writes 0.85 on L1 and 0.15 on SSIM while saying it follows monodepth2, which uses 0.85 on SSIM and
-0.15 on L1; we follow monodepth2 (NOTES §4) and keep both weights in config. kornia's 3x3 window is
+0.15 on L1; we follow monodepth2 (docs/design.md §4) and keep both weights in config. kornia's 3x3 window is
 a sampled Gaussian (sigma 1.5), monodepth2's a box: the two differ by a few percent in weighting.
 """
 

@@ -1,6 +1,6 @@
 """Camera network f_cam (paper eq. cam_net): encoder features -> axisymmetric camera parameters.
 
-Structure (NOTES §3, from the first author's later public release): three stride-2 3x3 convs with
+Structure (docs/design.md §3, from the first author's later public release): three stride-2 3x3 convs with
 ReLU on the last encoder feature map, flattened, Linear -> 256, ReLU, Linear -> ``2 N_b + 4``,
 sigmoid. The outputs are the layout :meth:`AxisymmetricCamera.from_network` consumes::
 

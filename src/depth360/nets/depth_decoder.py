@@ -130,7 +130,7 @@ def disp_to_depth(
     """Sigmoid output -> ``(scaled_disp, depth)``, same shape as ``disp``.
 
     ``disp`` in [0, 1] is mapped linearly onto ``[1 / max_depth, 1 / min_depth]`` (monodepth2), so
-    depth lies in ``[min_depth, max_depth]``. Depth is Z along the optical axis (NOTES §2).
+    depth lies in ``[min_depth, max_depth]``. Depth is Z along the optical axis (docs/design.md §2).
     """
     min_disp, max_disp = _depth_range(min_depth, max_depth)
     scaled_disp = min_disp + (max_disp - min_disp) * disp
