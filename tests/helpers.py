@@ -7,7 +7,9 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, open_dict
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+from depth360 import CONF_DIR
+
+CONF = CONF_DIR
 
 #: Overrides that make any experiment tiny: the tiny simulator preset at the smallest lens size the
 #: networks take, no worker processes, CSV logging only.

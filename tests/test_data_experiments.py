@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -19,10 +18,11 @@ from helpers_kitti import (
 )
 from hydra import compose, initialize_config_dir
 
+from depth360 import CONF_DIR
 from depth360.data.import_theta import ThetaImportConfig, import_theta
 from depth360.data.kitti import export_gt
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = CONF_DIR
 ROWS = {  # experiment -> (data target, camera model)
     "kitti_monodepth2_pinhole": ("kitti.KittiDataModule", "pinhole"),
     "kitti_ours_known": ("kitti.KittiDataModule", "known"),

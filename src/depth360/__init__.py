@@ -2,6 +2,15 @@
 
 Subpackages: ``cameras`` (camera models, the learnable axisymmetric model), ``geometry`` (rigid
 transforms, robot rig, velocity integration, footprint), ``nets``, ``losses``, ``data``, ``sim``.
+
+:data:`CONF_DIR` is the folder of every tool's Hydra configs, shipped inside the package
+(``conf/`` at the repository root links to it).
 """
 
+from pathlib import Path
+
 __version__ = "0.1.0"
+
+#: The Hydra configs of every tool (``train``, ``eval``, ``predict``, ``export``, ``sim/``,
+#: ``import_theta/``), inside the installed package.
+CONF_DIR = Path(__file__).resolve().parent / "conf"

@@ -20,6 +20,7 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import nn
 
+from depth360 import CONF_DIR
 from depth360.cameras import AxisymmetricCamera, PinholeCamera
 from depth360.data.io import DataError
 from depth360.data.transforms import lens_stack, resize_image, split_lenses, to_chw
@@ -28,8 +29,6 @@ from depth360.nets import disp_to_depth
 
 log = logging.getLogger(__name__)
 
-#: The Hydra configs of every tool (``conf/`` at the repository root).
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 #: Image file suffixes the tools read.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 #: Video file suffixes the prediction tool reads (anything OpenCV's FFmpeg backend decodes).

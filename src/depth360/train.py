@@ -13,8 +13,15 @@ import lightning as L
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
+from depth360 import CONF_DIR
 from depth360.checkpointing import AtomicCheckpointIO, LatestCheckpoint, TrainingStopped
-from depth360.config_checks import ConfigError, check_ckpt_path, check_output_dir, check_types
+from depth360.config_checks import (
+    ConfigError,
+    check_ckpt_path,
+    check_output_dir,
+    check_run_dir_arg,
+    check_types,
+)
 from depth360.data.io import DataError
 from depth360.evaluation import run_test
 from depth360.geometry import CameraRig
@@ -127,6 +134,21 @@ def run(cfg: DictConfig) -> float | None:
         raise SystemExit(2) from None
     monitor = cfg.get("optimized_metric")
     return results.get(monitor) if monitor else None
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="train")
+def _main(cfg: DictConfig) -> float | None:
+    return run(cfg)
+
+
+def main() -> None:
+    """``depth360-train [+experiment=<name>] [key=value ...]`` (also ``python train.py`` in a checkout)."""
+    try:
+        check_run_dir_arg(sys.argv[1:])  # Hydra creates it before the job starts, with a traceback
+    except ConfigError as exc:
+        print(f"depth360.train: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    _main()
 
 
 def run_and_collect(cfg: DictConfig) -> dict[str, float]:

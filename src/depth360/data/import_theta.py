@@ -34,13 +34,14 @@ import cv2
 import numpy as np
 import yaml
 
+from depth360 import CONF_DIR as PACKAGE_CONF_DIR
 from depth360.data.folder import natural_key
 from depth360.data.io import DataError, read_dataset_header, read_mask
 from depth360.data.transforms import resize_mask
 
 log = logging.getLogger(__name__)
 
-CONF_DIR = Path(__file__).resolve().parents[3] / "conf" / "import_theta"
+CONF_DIR = PACKAGE_CONF_DIR / "import_theta"
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -469,23 +470,12 @@ def _update_splits(folder: Path, split: str, names: list[str], replaced: list[st
 
 
 # ----------------------------------------------------------------------------------- CLI
-def _register() -> None:
-    from hydra.core.config_store import ConfigStore
-
-    ConfigStore.instance().store(name="import_theta_schema", node=ThetaImportConfig)
-
-
 def main() -> None:
     import hydra
     from omegaconf import OmegaConf
 
-    _register()
-    # The yaml under conf/import_theta holds the documented defaults; an installed package without
-    # the repository's conf/ falls back to the same values from the schema.
-    conf_dir = str(CONF_DIR) if CONF_DIR.is_dir() else None
-    name = "theta_s" if conf_dir else "import_theta_schema"
-
-    @hydra.main(version_base="1.3", config_path=conf_dir, config_name=name)
+    # The yaml under the package's conf/import_theta holds the documented defaults.
+    @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="theta_s")
     def app(cfg) -> None:
         obj = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ThetaImportConfig), cfg))
         try:

@@ -14,11 +14,11 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from depth360 import CONF_DIR as PACKAGE_CONF_DIR
 from depth360.cameras import Lens
 from depth360.geometry import CameraRig
 from depth360.sim.render import Shading
@@ -27,7 +27,7 @@ from depth360.sim.scene import RANGE_FIELDS, SceneConfig
 from depth360.sim.sensor import Sensor
 from depth360.sim.trajectory import TrajectoryConfig
 
-CONF_DIR = Path(__file__).resolve().parents[3] / "conf" / "sim"
+CONF_DIR = PACKAGE_CONF_DIR / "sim"
 #: Bumped whenever the generator's output changes for the same config (part of the cache hash).
 FORMAT_VERSION = 1
 #: Keys that change how, not what, is generated (left out of the config hash).
