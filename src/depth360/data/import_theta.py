@@ -116,21 +116,6 @@ def crop_lens(frame: np.ndarray, lens: LensCrop, radius: int, size: int) -> np.n
     return orient(frame[y - radius : y + radius, x - radius : x + radius], lens, size)
 
 
-def map_point(x: float, y: float, lens: LensCrop, radius: int, size: int) -> tuple[float, float]:
-    """Where raw pixel ``(x, y)`` of a lens lands in its ``size x size`` output (pixel units)."""
-    cx, cy = lens.center
-    u, v = x - (cx - radius), y - (cy - radius)
-    n = 2 * radius
-    if lens.transpose:
-        u, v = v, u
-    if lens.flip in (1, -1):
-        u = n - 1 - u
-    if lens.flip in (0, -1):
-        v = n - 1 - v
-    scale = size / n
-    return (u + 0.5) * scale - 0.5, (v + 0.5) * scale - 0.5
-
-
 def circle_mask(cfg: ThetaImportConfig) -> np.ndarray:
     """``(size, 2 size)`` bool: output pixels entirely inside both image circles."""
     n, r = 2 * cfg.radius, cfg.radius - cfg.mask_margin

@@ -246,10 +246,12 @@ def read_depth(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
     return d
 
 
-def write_depth_png(path: Path, depth_m: np.ndarray) -> None:
-    """Write a Z-depth map (metres) as 16-bit PNG millimetres (values clipped to 65.535 m)."""
+def write_depth_png(path: Path, depth_m: np.ndarray, compression: int | None = None) -> None:
+    """Write a Z-depth map (metres, 0 or NaN = none) as 16-bit PNG millimetres (clipped to 65.535 m),
+    the encoding :func:`read_depth` reads; ``compression``: OpenCV's PNG level (None: its default)."""
     mm = np.clip(np.round(np.nan_to_num(depth_m, nan=0.0) * 1000.0), 0, 65535).astype(np.uint16)
-    if not cv2.imwrite(str(path), mm):
+    params = [] if compression is None else [cv2.IMWRITE_PNG_COMPRESSION, int(compression)]
+    if not cv2.imwrite(str(path), mm, params):
         raise DataError(f"{path}: could not write depth PNG")
 
 

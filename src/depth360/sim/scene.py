@@ -174,11 +174,6 @@ class Scene:
         self.segment_material_f = self.segment_material.float()
         self.rect_material_f = self.rect_material.float()
 
-    @property
-    def obstacle_prisms(self) -> np.ndarray:
-        """Prisms the robot collides with (everything that reaches below 1 m)."""
-        return self.prisms[self.prisms[:, 5] < 1.0]
-
     def cell_index(self, xy: torch.Tensor) -> torch.Tensor:
         """``(..., 2)`` floor-plan points -> ``(...)`` flat index of their ``ROOM_CELL`` cell."""
         x0, y0 = self.bounds[0], self.bounds[1]

@@ -15,6 +15,7 @@ import torch
 import yaml
 
 from depth360.cameras import Lens, axisymmetric_from_lens
+from depth360.data.io import write_depth_png
 from depth360.geometry import CameraRig
 
 #: Largest Z-depth a 16-bit millimetre PNG holds (m).
@@ -39,9 +40,7 @@ def write_depth(path: Path, depth: np.ndarray) -> None:
     if path.suffix == ".npy":
         np.save(path, depth.astype(np.float32))
         return
-    mm = np.clip(np.round(depth * 1000.0), 0, 65535).astype(np.uint16)
-    if not cv2.imwrite(str(path), mm, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-        raise OSError(f"could not write {path}")
+    write_depth_png(path, depth, compression=1)
 
 
 def write_mask(path: Path, mask: np.ndarray) -> None:
