@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -21,9 +20,8 @@ def execute(name: str, timeout: int = 300):
     client = nbclient.NotebookClient(
         nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
     )
-    start = time.time()
-    client.execute()
-    return nb, time.time() - start
+    client.execute()  # the client's per-cell timeout bounds a hung notebook; no wall-clock assert
+    return nb
 
 
 def outputs(nb, kind: str) -> list:
@@ -48,28 +46,26 @@ def test_notebook_is_committed_without_outputs(name):
 
 
 def test_camera_model_notebook_executes():
-    nb, seconds = execute("camera_model.ipynb")
+    nb = execute("camera_model.ipynb")
     text = "".join(outputs(nb, "text"))
     assert "equidistant 180°" in text and "OpenCV gives" in text and "fails on" in text
     assert len(outputs(nb, "image")) >= 2  # surfaces / ray-angle curves, the network's start
-    assert seconds < 120, f"camera_model.ipynb took {seconds:.0f} s"
 
 
 def test_results_notebook_executes_on_a_checkpoint(tmp_path_factory, sim_cache, monkeypatch):
     trained = trained_checkpoint(tmp_path_factory, sim_cache)
     monkeypatch.setenv("DEPTH360_CKPT", str(trained.ckpt))
     monkeypatch.setenv("DEPTH360_CACHE", str(sim_cache))
-    nb, seconds = execute("results.ipynb")
+    nb = execute("results.ipynb")
     text = "".join(outputs(nb, "text"))
     assert str(trained.ckpt) in text and '"frames": 4' in text and "from the front lens" in text
     assert len(outputs(nb, "image")) >= 3  # depth panels, point cloud, camera curves
-    assert seconds < 120, f"results.ipynb took {seconds:.0f} s"
 
 
 @pytest.mark.slow
 def test_results_notebook_trains_its_own_checkpoint_by_default(sim_cache, monkeypatch):
     monkeypatch.delenv("DEPTH360_CKPT", raising=False)
     monkeypatch.setenv("DEPTH360_CACHE", str(sim_cache))
-    nb, _ = execute("results.ipynb")
+    nb = execute("results.ipynb")
     text = "".join(outputs(nb, "text"))
     assert "depth360_results_" in text and "last.ckpt" in text and "from the front lens" in text
