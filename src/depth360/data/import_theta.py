@@ -455,9 +455,18 @@ def _update_splits(folder: Path, split: str, names: list[str], replaced: list[st
 
 
 # ----------------------------------------------------------------------------------- CLI
+def _register() -> None:
+    """The structured schema of ``conf/import_theta/theta_s.yaml`` (its defaults list names it)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="import_theta_schema", node=ThetaImportConfig)
+
+
 def main() -> None:
     import hydra
     from omegaconf import OmegaConf
+
+    _register()
 
     # The yaml under the package's conf/import_theta holds the documented defaults.
     @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="theta_s")
