@@ -1,26 +1,46 @@
-"""Benchmark: one training step of the full objective at the paper's resolution and batch.
+"""Benchmark: seconds per training step and peak memory, optionally against another commit.
 
-Paper setting (NOTES §1): 128 x 128 per lens, 12 real (A + one source B, both lenses) + 12 simulator
-samples, N_b = 32, all terms of J, 4 scales. Prints seconds per step (median of a few), peak tensor
-memory of a step, and the share of the step spent in the camera model, measured by replaying the
-step's camera calls alone (rays of both lenses, then per scale the projections of the four
-reconstructions, forward + backward into the camera parameters and depth).
+Settings (``--setting``):
 
-    python benchmarks/bench_train_step.py [--size 128] [--real 12] [--sim 12] [--device cpu]
+* ``full`` (default): the paper's step. 128 x 128 per lens, 12 real (A + one source B, both lenses)
+  + 12 simulator samples, all terms of J, 4 scales, the learned camera. Also prints the share of the
+  step spent in the camera model, measured by replaying the step's camera calls alone.
+* ``monodepth2``: monodepth2's KITTI step on this module. 640 x 192, batch 12, one pinhole camera,
+  frames 0 / -1 / +1, pose network, auto-masking, smoothness, 4 scales.
+* ``ladder``: the self-supervision ladder's rung-b step (docs/ladder.md): 128 x 128 per lens, batch
+  4, two sources, known lens, pose network, auto-masking, J_pose.
+
+Each measurement runs in its own process, so its peak resident memory (``ru_maxrss``) is its own.
+``--compare <git-ref>`` runs the same measurement (this script, that commit's ``src/``, from a
+temporary git worktree) in the same run and prints both and the ratios:
+
+    python benchmarks/bench_train_step.py [--setting full|monodepth2|ladder] [--compare main]
+        [--repeats 3] [--threads N] [--device cpu]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
-import torch
+REPO = Path(__file__).resolve().parents[1]
 
-from depth360.cameras import AxisymmetricCamera
-from depth360.module import Depth360Module
-from depth360.utils.profiling import peak_memory_bytes, time_call
+SETTINGS = {
+    "full": {"size": (128, 128), "real": 12, "sim": 12, "lenses": 2, "sources": 1},
+    "monodepth2": {"size": (192, 640), "real": 12, "sim": 0, "lenses": 1, "sources": 2},
+    "ladder": {"size": (128, 128), "real": 4, "sim": 0, "lenses": 2, "sources": 2},
+}
 
 
-def synthetic_batch(b_real: int, b_sim: int, size: int, device: str) -> dict:
+def synthetic_batch(b_real: int, b_sim: int, size, device: str, n_lenses: int = 2, n_src: int = 1) -> dict:
+    import torch
+
+    h, w = (size, size) if isinstance(size, int) else size
     g = torch.Generator().manual_seed(0)
 
     def rand(*shape):
@@ -28,27 +48,67 @@ def synthetic_batch(b_real: int, b_sim: int, size: int, device: str) -> dict:
 
     steps = torch.arange(-5, 6, dtype=torch.float32)
     foot = torch.stack([0.1 * steps, torch.zeros(11), torch.zeros(11)], -1)
+    offsets = torch.tensor([-1, 1])[:n_src] if n_src <= 2 else torch.arange(1, n_src + 1)
     real = {
-        "target": rand(b_real, 2, 3, size, size),
-        "sources": rand(b_real, 1, 2, 3, size, size),
-        "mask": torch.ones(b_real, 2, 1, size, size, dtype=torch.bool, device=device),
-        "source_offsets": torch.randint(1, 6, (b_real, 1), generator=g).to(device),
-        "T_ref": torch.eye(4, device=device).repeat(b_real, 1, 1, 1),
-        "footprint_poses": foot.to(device).repeat(b_real, 1, 1),
-        "footprint_valid": torch.ones(b_real, 11, dtype=torch.bool, device=device),
+        "target": rand(b_real, n_lenses, 3, h, w),
+        "sources": rand(b_real, n_src, n_lenses, 3, h, w),
+        "mask": torch.ones(b_real, n_lenses, 1, h, w, dtype=torch.bool, device=device),
+        "source_offsets": offsets.repeat(b_real, 1).to(device),
+        "T_ref": torch.eye(4, device=device).repeat(b_real, n_src, 1, 1),
         "flipped": torch.zeros(b_real, dtype=torch.bool, device=device),
     }
-    sim = {
-        "image": rand(b_sim, 2, 3, size, size),
-        "depth": 0.5 + 5 * rand(b_sim, 2, 1, size, size),
-        "mask": torch.ones(b_sim, 2, 1, size, size, dtype=torch.bool, device=device),
-        "flipped": torch.zeros(b_sim, dtype=torch.bool, device=device),
-    }
-    return {"real": real, "sim": sim}
+    if n_lenses == 2:
+        real["footprint_poses"] = foot.to(device).repeat(b_real, 1, 1)
+        real["footprint_valid"] = torch.ones(b_real, 11, dtype=torch.bool, device=device)
+    batch = {"real": real}
+    if b_sim:
+        batch["sim"] = {
+            "image": rand(b_sim, 2, 3, h, w),
+            "depth": 0.5 + 5 * rand(b_sim, 2, 1, h, w),
+            "mask": torch.ones(b_sim, 2, 1, h, w, dtype=torch.bool, device=device),
+            "flipped": torch.zeros(b_sim, dtype=torch.bool, device=device),
+        }
+    return batch
 
 
-def camera_replay(module: Depth360Module, b_real: int, size: int, device: str):
-    """The camera-model work of one step, alone (forward + backward)."""
+def make_module(setting: str, device: str):
+    """The module of a setting, built only from constructor arguments every version accepts."""
+    from depth360.module import Depth360Module
+
+    s = SETTINGS[setting]
+    if setting == "monodepth2":
+        module = Depth360Module(
+            lens_size=s["size"],
+            n_lenses=1,
+            camera={"model": "pinhole", "pinhole": (0.58, 1.92, 0.5, 0.5)},
+            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": False},
+        )
+    elif setting == "ladder":
+        known = {
+            "family": "equidistant",
+            "fx": 0.591,
+            "fy": 0.591,
+            "cx": 0.0,
+            "cy": 0.0,
+            "fov_deg": 190.0,
+            "k": [],
+        }
+        module = Depth360Module(
+            lens_size=s["size"],
+            camera={"model": "known", "known": {"front": known, "back": known}},
+            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": True},
+        )
+    else:
+        module = Depth360Module(lens_size=s["size"])
+    return module.to(device)
+
+
+def camera_replay(module, b_real: int, size: int, device: str):
+    """The camera-model work of one step of the ``full`` setting, alone (forward + backward)."""
+    import torch
+
+    from depth360.cameras import AxisymmetricCamera
+
     g = torch.Generator().manual_seed(1)
     params = torch.rand(2 * b_real, 2 * module.camera_cfg.n_segments + 4, generator=g).to(device)
     params.requires_grad_(True)
@@ -76,39 +136,109 @@ def camera_replay(module: Depth360Module, b_real: int, size: int, device: str):
     return run
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--size", type=int, default=128)
-    parser.add_argument("--real", type=int, default=12)
-    parser.add_argument("--sim", type=int, default=12)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--device", default="cpu")
-    args = parser.parse_args()
+def measure(setting: str, repeats: int, device: str) -> dict:
+    """One process's measurement: seconds per step (median), peak tensor memory of a step."""
+    import torch
+
+    from depth360.utils.profiling import peak_memory_bytes, time_call
+
     torch.manual_seed(0)
-    module = Depth360Module(lens_size=(args.size, args.size)).to(args.device)
+    s = SETTINGS[setting]
+    module = make_module(setting, device)
     module.log = lambda *a, **k: None  # no trainer attached
     module.log_dict = lambda *a, **k: None
     module.train()
     opt = module.configure_optimizers()
-    batch = synthetic_batch(args.real, args.sim, args.size, args.device)
+    if isinstance(opt, dict):  # versions with a scheduler return Lightning's dict
+        opt = opt["optimizer"]
+    batch = synthetic_batch(s["real"], s["sim"], s["size"], device, s["lenses"], s["sources"])
 
     def step():
         opt.zero_grad(set_to_none=True)
         module.training_step(batch, 0).backward()
         opt.step()
 
-    seconds = time_call(step, repeats=args.repeats, device=args.device)
-    peak = peak_memory_bytes(step, args.device)
-    cam_seconds = time_call(
-        camera_replay(module, args.real, args.size, args.device), repeats=args.repeats, device=args.device
-    )
+    out = {
+        "seconds": time_call(step, repeats=repeats, device=device),
+        "peak_tensor": peak_memory_bytes(step, device),
+        "threads": torch.get_num_threads(),
+    }
+    if setting == "full":
+        replay = camera_replay(module, s["real"], s["size"][0], device)
+        out["camera_seconds"] = time_call(replay, repeats=repeats, device=device)
+    return out
+
+
+def run_child(src: Path, args: argparse.Namespace) -> dict:
+    """:func:`measure` in a fresh process importing ``depth360`` from ``src``; it reports its own peak
+    resident memory (``self_rss``), so each version's figure excludes the others'."""
+    env = dict(os.environ, PYTHONPATH=str(src))
+    if args.threads:
+        env["OMP_NUM_THREADS"] = str(args.threads)
+    cmd = [sys.executable, __file__, "--worker", "--setting", args.setting, "--repeats", str(args.repeats)]
+    cmd += ["--device", args.device]
+    proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True, cwd=src.parent)
+    if proc.returncode:
+        raise RuntimeError(f"benchmark child for {src} failed with exit code {proc.returncode}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--setting", choices=sorted(SETTINGS), default="full")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=0, help="OMP threads per measurement (0: default)")
+    parser.add_argument("--compare", metavar="GIT_REF", help="also measure this commit, in the same run")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        import resource
+
+        result = measure(args.setting, args.repeats, args.device)
+        result["self_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        print(json.dumps(result))
+        return
+    versions = [("this tree", REPO / "src")]
+    tmp = None
+    if args.compare:
+        tmp = tempfile.mkdtemp(prefix="depth360_bench_")
+        subprocess.run(
+            ["git", "-C", str(REPO), "worktree", "add", "--detach", tmp, args.compare],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        versions.append((args.compare, Path(tmp) / "src"))
+    try:
+        results = [(name, run_child(src, args)) for name, src in versions]
+    finally:
+        if tmp:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", tmp], check=False)
+    s = SETTINGS[args.setting]
+    h, w = s["size"]
     print(
-        f"training step, {args.size}x{args.size} per lens, {args.real} real + {args.sim} sim, "
-        f"device {args.device}, torch threads {torch.get_num_threads()}"
+        f"training step, setting {args.setting}: {h}x{w} x {s['lenses']} lens(es), {s['real']} real "
+        f"(+{s['sources']} source frames) + {s['sim']} sim, device {args.device}, "
+        f"threads {results[0][1]['threads']}"
     )
-    print(f"  seconds per step:      {seconds:8.2f}")
-    print(f"  peak tensor memory:    {peak / 2**30:8.2f} GiB")
-    print(f"  camera model (replay): {cam_seconds:8.2f} s = {100 * cam_seconds / seconds:.1f} % of the step")
+    print(f"  {'version':<12} {'s/step':>8} {'peak RSS GiB':>13} {'peak tensors GiB':>17}")
+    for name, r in results:
+        print(
+            f"  {name:<12} {r['seconds']:8.2f} {r['self_rss'] / 2**30:13.2f} {r['peak_tensor'] / 2**30:17.2f}"
+        )
+        if "camera_seconds" in r:
+            share = 100 * r["camera_seconds"] / r["seconds"]
+            print(
+                f"  {'':<12} camera model (replay): {r['camera_seconds']:.2f} s = {share:.1f} % of the step"
+            )
+    if len(results) == 2:
+        (_, new), (ref, old) = results
+        print(
+            f"  speed-up vs {ref}: {old['seconds'] / new['seconds']:.2f}x; peak RSS ratio "
+            f"{new['self_rss'] / old['self_rss']:.2f}; "
+            f"peak tensor ratio {new['peak_tensor'] / old['peak_tensor']:.2f}"
+        )
 
 
 if __name__ == "__main__":

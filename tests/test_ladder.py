@@ -9,8 +9,10 @@
 from __future__ import annotations
 
 import pytest
+import torch
 from helpers import TINY, clean_sim_sequences, run_train
 
+from depth360.data import GSSequenceDataset
 from depth360.sim.landscape import VARIANTS, landscape, load_batch
 
 SIZE = 64
@@ -36,6 +38,37 @@ def test_gt_is_the_clear_minimum_of_j_bimg(sequences_root):
     for variant in VARIANTS[1:]:
         assert vals[variant] > 1.03 * vals["gt"], variant
     assert vals["constant"] > 1.15 * vals["gt"]
+
+
+def test_both_source_frames_one_before_one_after_with_their_own_motion(sequences_root):
+    """source_frames=both: a source on each side of the target, each with the reference motion that
+    the paper's one-source draw gives for the same frame pair."""
+    both = GSSequenceDataset(sequences_root, "train", (SIZE, SIZE), n_g=3, m_r=1, source_frames="both")
+    one = GSSequenceDataset(sequences_root, "train", (SIZE, SIZE), n_g=3, m_r=1)
+    seen_sides = 0
+    for i in (0, 5, 20, len(both) - 1):
+        torch.manual_seed(i)
+        item = both[i]
+        offsets = item["source_offsets"].tolist()
+        assert item["sources"].shape == (2, 2, 3, SIZE, SIZE) and item["T_ref"].shape == (2, 4, 4)
+        assert all(1 <= abs(o) <= 3 for o in offsets)
+        _, pos = both.index[i]
+        if 3 <= pos < len(both.sequences[both.index[i][0]].frames) - 3:
+            assert offsets[0] < 0 < offsets[1]
+            seen_sides += 1
+        for s, offset in enumerate(offsets):
+            for seed in range(200):  # the one-source draw that picked the same frame
+                torch.manual_seed(seed)
+                ref = one[i]
+                if int(ref["source_offsets"][0]) == offset:
+                    torch.testing.assert_close(item["T_ref"][s], ref["T_ref"][0])
+                    torch.testing.assert_close(item["sources"][s], ref["sources"][0])
+                    break
+            else:
+                raise AssertionError(f"no one-source draw picked offset {offset}")
+    assert seen_sides >= 2
+    with pytest.raises(ValueError, match="source_frames"):
+        GSSequenceDataset(sequences_root, "train", (SIZE, SIZE), source_frames="three")
 
 
 def test_rung_a_trains_and_lowers_j_bimg(sim_cache, tmp_path):

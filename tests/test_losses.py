@@ -8,10 +8,13 @@ from depth360.geometry import CameraRig, footprint_disc, footprint_points, spars
 from depth360.losses import (
     INVALID_ERROR,
     alhashim_depth_loss,
+    blended_image_loss,
     footprint_consistency_loss,
+    identity_errors,
     lower_boundary_loss,
     min_reprojection_loss,
     photometric_error,
+    photometric_errors,
     pose_loss,
     smoothness_loss,
 )
@@ -174,3 +177,42 @@ def test_bad_shapes():
         )
     with pytest.raises(ValueError, match="points: expected shape"):
         lower_boundary_loss(torch.rand(1, 2, 4, 4), torch.ones(1, 1, 4, 4, dtype=torch.bool), 0.5)
+
+
+def test_photometric_errors_equal_the_per_candidate_error_values_and_gradients():
+    """The one-pass form (target statistics filtered once) is the straightforward loop, in float64."""
+    g = torch.Generator().manual_seed(3)
+    cand = torch.rand(2, 5, 3, 12, 15, generator=g, dtype=torch.float64, requires_grad=True)
+    target = torch.rand(2, 3, 12, 15, generator=g, dtype=torch.float64, requires_grad=True)
+    for weights in ({}, {"ssim_weight": 0.0, "l1_weight": 1.0}, {"ssim_weight": 0.3, "l1_weight": 0.7}):
+        loop = torch.cat([photometric_error(cand[:, k], target, **weights) for k in range(5)], 1)
+        fused = photometric_errors(cand, target, **weights)
+        assert fused.shape == (2, 5, 12, 15)
+        torch.testing.assert_close(fused, loop, rtol=0, atol=1e-12)
+        w = torch.rand(loop.shape, generator=g, dtype=torch.float64)
+        g_loop = torch.autograd.grad((w * loop).sum(), (cand, target))
+        g_fused = torch.autograd.grad((w * fused).sum(), (cand, target))
+        for a, b in zip(g_fused, g_loop):
+            torch.testing.assert_close(a, b, rtol=0, atol=1e-12)
+
+
+def test_blended_image_loss_precomputed_identity_equals_identity_sources():
+    g = torch.Generator().manual_seed(4)
+    recon = torch.rand(2, 4, 3, 10, 10, generator=g)
+    valid = torch.rand(2, 4, 1, 10, 10, generator=g) > 0.2
+    target, sources = torch.rand(2, 3, 10, 10, generator=g), torch.rand(2, 2, 3, 10, 10, generator=g)
+    scored = torch.ones(2, 1, 10, 10, dtype=torch.bool)
+    torch.manual_seed(0)
+    direct = blended_image_loss(recon, valid, target, scored, identity_sources=sources)
+    torch.manual_seed(0)
+    ident = identity_errors(sources, target)
+    pre = blended_image_loss(recon, valid, target, scored, identity=ident)
+    torch.testing.assert_close(pre[0], direct[0])
+    assert torch.equal(pre[1], direct[1])
+    # The identity entries win where a source equals the target (a static pixel is masked out).
+    _, choice = blended_image_loss(
+        recon, valid, target, scored, identity=identity_errors(target[:, None], target)
+    )
+    assert bool((choice == 4).all())
+    with pytest.raises(ValueError, match="not both"):
+        blended_image_loss(recon, valid, target, scored, identity_sources=sources, identity=ident)

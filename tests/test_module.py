@@ -201,3 +201,52 @@ def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
     assert depth_grad > 0
     assert (camera_grad > 0) == through_camera
+
+
+IMAGE_ONLY = {"depth": False, "fcl": False, "lbl": False, "pose": False, "automask": True}
+
+
+def _j_bimg(loss: dict, batch: dict) -> torch.Tensor:
+    m = make(loss=loss, pose_source="reference")
+    torch.manual_seed(1)
+    return m.real_losses(batch)[0]["J_bimg"], m
+
+
+def test_pyramid_scales_warp_each_scale_at_its_own_resolution():
+    batch = real_batch(n_src=2)
+    # At scale 0 alone both modes are the same computation.
+    up, _ = _j_bimg({**IMAGE_ONLY, "scales": (0,)}, batch)
+    pyr, _ = _j_bimg({**IMAGE_ONLY, "scales": (0,), "image_scales": "pyramid"}, batch)
+    torch.testing.assert_close(pyr, up)
+    # A coarse scale compares images downsampled to its disparity's size, and its gradient reaches
+    # that scale's disparity head.
+    j3, m = _j_bimg({**IMAGE_ONLY, "scales": (3,), "image_scales": "pyramid"}, batch)
+    j3.backward()
+    assert m.depth_decoder.dispconv["3"].conv.weight.grad.abs().sum() > 0
+    assert m.depth_decoder.dispconv["0"].conv.weight.grad is None
+    disp = torch.full((2 * 2, 1, H // 8, W // 8), 0.5)
+    features, _ = m.predict_depth(batch["target"].flatten(0, 1))
+    cams = m.predict_cameras(features[-1], 2, batch["flipped"])
+    points, target_s, sources_s, mask_s, view, identity = m.pyramid_level(
+        disp, cams, batch["target"], batch["sources"], batch["mask"]
+    )
+    assert points[0].shape == (2, 3, H // 8, W // 8) and target_s.shape == (2, 2, 3, H // 8, W // 8)
+    assert sources_s.shape == (2, 2, 2, 3, H // 8, W // 8) and identity[0].shape == (2, 2, H // 8, W // 8)
+    torch.testing.assert_close(target_s[0, 0, :, 0, 0], batch["target"][0, 0, :, :8, :8].mean((-2, -1)))
+    assert bool(view[0].any()) and bool(mask_s.all())
+    with pytest.raises(ValueError, match="image_scales"):
+        make(loss={"image_scales": "nearest"})
+
+
+def test_pose_input_scale_resizes_the_pose_nets_view():
+    images = torch.rand(2, 2, 3, H, W)
+    full = make()._pose_image(images)
+    assert full.shape == (2, 3, H, 2 * W)
+    half = make(pose_input_scale=0.5)._pose_image(images)
+    assert half.shape == (2, 3, H // 2, W)
+    torch.testing.assert_close(half[0, :, 0, 0], full[0, :, :2, :2].mean((-2, -1)))
+    m = make(pose_input_scale=0.5)
+    T = m.predict_pose(images, images, torch.tensor([1, -1]))
+    assert T.shape == (2, 4, 4) and torch.isfinite(T).all()
+    with pytest.raises(ValueError, match="pose_input_scale"):
+        make(pose_input_scale=0.0)

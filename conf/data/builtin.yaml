@@ -13,6 +13,8 @@ batch_size_sim: 4
 eval_batch_size: 8
 train_sources: [real, sim]
 n_g: 5
+# Source frames per target: random (the paper: one within +-n_g) or both (one before, one after).
+source_frames: random
 m_r: 5
 flip_prob: 0.5
 on_error: raise

@@ -16,8 +16,14 @@ data:
   lens_size: [128, 128]
   batch_size_real: 4
   n_g: 5
+  # One source before and one after each target (monodepth2's -1/+1 within +-N_g): twice the
+  # photometric signal per depth prediction, and the per-pixel min handles occlusions.
+  source_frames: both
 model:
   pose_source: reference
+  # From random init a higher rate than monodepth2's 1e-4 (which fine-tunes ImageNet weights) pays:
+  # held-out median-scaled Abs-Rel 0.51 vs 0.63 after 200 steps (docs/ladder.md).
+  optim: {lr: 5.0e-4}
 loss:
   depth: false
   fcl: false

@@ -16,6 +16,9 @@ blending: true
 automask: false
 lbl_camera_grad: true
 scales: [0, 1, 2, 3]
+# J_bimg at the coarser scales: upsample (monodepth2: compare at full resolution) or pyramid
+# (compare images downsampled to each scale: wider basins, ~3x cheaper).
+image_scales: upsample
 footprint_diameter: 0.5
 footprint_points: 1400
 depth_l1_weight: 0.1

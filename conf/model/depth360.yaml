@@ -14,6 +14,8 @@ depth_output: range
 # scenes, so the first warps are at a plausible scale; null = monodepth2's init (~2 x min_depth).
 init_depth: 2.0
 pose_input: spherical
+# The pose net's input resized by this factor (1 = the paper's full resolution).
+pose_input_scale: 1.0
 # net (f_pose, the paper) or reference (T_AB from the integrated velocities: the ladder's rung a).
 pose_source: net
 # Camera rig: null = the dataset's (dataset.yaml `rig`); an override {h_cam, l_cam, back_offset}

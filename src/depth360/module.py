@@ -44,6 +44,7 @@ from depth360.losses import (
     alhashim_depth_loss,
     blended_image_loss,
     footprint_consistency_loss,
+    identity_errors,
     lower_boundary_loss,
     pose_loss,
     smoothness_loss,
@@ -126,6 +127,11 @@ class LossConfig:
     blending: bool = True  # min over B's front and back lens; False: same lens only
     automask: bool = False  # monodepth2's auto-masking (single-camera mode)
     scales: tuple[int, ...] = (0, 1, 2, 3)
+    #: How J_bimg reads the coarser scales' disparities: ``upsample`` (monodepth2: each disparity is
+    #: upsampled and the images are compared at the input resolution) or ``pyramid`` (monodepth /
+    #: SfMLearner: scale s warps images area-downsampled by 2^s, so a depth error moves a pixel 2^s
+    #: times less there and the coarse scales' gradients reach further; about 3x cheaper).
+    image_scales: str = "upsample"
     #: Let J_lbl's gradient reach the camera (the paper: J_lbl is a function of the point cloud, so of
     #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
     #: lens closer to the truth and cost depth accuracy (README, "Design decisions").
@@ -140,6 +146,10 @@ class LossConfig:
         self.scales = tuple(int(s) for s in self.scales)
         if not self.scales or min(self.scales) < 0 or max(self.scales) > 3:
             raise ValueError(f"loss.scales: expected a non-empty subset of 0..3, got {self.scales}")
+        if self.image_scales not in ("upsample", "pyramid"):
+            raise ValueError(
+                f"loss.image_scales: expected 'upsample' or 'pyramid', got {self.image_scales!r}"
+            )
 
 
 @dataclass
@@ -207,6 +217,8 @@ class Depth360Module(L.LightningModule):
             median depth of the domain (the decoder's output biases are set to it); None keeps
             monodepth2's init (sigmoid 0.5, i.e. ~2 * min_depth).
         pose_input: ``spherical`` (both lenses side by side, the full 360 view) or ``front``.
+        pose_input_scale: the pose net sees its images area-resized by this factor (1 = the paper;
+            ego-motion needs less resolution than depth, and the pose net's cost falls with its square).
         pose_source: ``net`` (f_pose, the paper) or ``reference``: T_AB taken from the batch's
             reference motion (integrated velocities; exact on the simulator), for experiments that
             learn depth with the pose given (the self-supervision ladder's first rung).
@@ -226,6 +238,7 @@ class Depth360Module(L.LightningModule):
         depth_output: str = "z",
         init_depth: float | None = None,
         pose_input: str = "spherical",
+        pose_input_scale: float = 1.0,
         pose_source: str = "net",
         rig: Mapping | None = None,
         camera: Mapping | None = None,
@@ -257,7 +270,9 @@ class Depth360Module(L.LightningModule):
                 f"({self.min_depth}, {self.max_depth}), got {init_depth}"
             )
         self.depth_output, self.pose_source = depth_output, pose_source
-        self.pose_input = pose_input
+        if not 0 < pose_input_scale <= 1:
+            raise ValueError(f"model.pose_input_scale: expected a factor in (0, 1], got {pose_input_scale}")
+        self.pose_input, self.pose_input_scale = pose_input, float(pose_input_scale)
         self.rig = CameraRig(**dict(rig or {}))
         self.camera_cfg: CameraConfig = from_mapping(CameraConfig, camera, "camera")
         self.loss_cfg: LossConfig = from_mapping(LossConfig, loss, "loss")
@@ -430,9 +445,15 @@ class Depth360Module(L.LightningModule):
 
     def _pose_image(self, images: torch.Tensor) -> torch.Tensor:
         """``(B, L, 3, h, w)`` -> the pose net's view: lenses side by side, or the front lens."""
-        if self.pose_input == "front" or self.n_lenses == 1:
-            return images[:, 0]
-        return torch.cat(list(images.unbind(1)), dim=-1)
+        view = (
+            images[:, 0]
+            if self.pose_input == "front" or self.n_lenses == 1
+            else torch.cat(list(images.unbind(1)), dim=-1)
+        )
+        if self.pose_input_scale == 1:
+            return view
+        size = [max(32, 32 * round(d * self.pose_input_scale / 32)) for d in view.shape[-2:]]
+        return F.interpolate(view, size, mode="area")
 
     def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
         """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``.
@@ -577,19 +598,31 @@ class Depth360Module(L.LightningModule):
                     for a in range(n)
                 ]
             extras["footprint"] = [m for _, m in foot]
+        identity = [None] * n  # auto-masking: the unwarped sources' errors, the same at every scale
+        if cfg.image and cfg.automask:
+            identity = [
+                identity_errors(
+                    sources[:, :, a], target[:, a], ssim_weight=cfg.ssim_weight, l1_weight=cfg.l1_weight
+                )
+                for a in range(n)
+            ]
         for scale in cfg.scales:
             depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
             z = [self.z_depth(depth[:, a], rays[a]) for a in range(n)]
             points = [rays[a] * z[a] for a in range(n)]  # f_backproj, eq. (bproj)
             if cfg.image:
-                recon, valid = self.reconstructions(points, cameras, T_AB, sources, mask)
+                level = (points, target, sources, mask, in_view, identity)
+                if cfg.image_scales == "pyramid" and scale > 0:
+                    level = self.pyramid_level(disps[scale], cameras, target, sources, mask)
+                pts_s, target_s, sources_s, mask_s, view_s, identity_s = level
+                recon, valid = self.reconstructions(pts_s, cameras, T_AB, sources_s, mask_s)
                 for a in range(n):
                     loss_a, choice = blended_image_loss(
                         recon[:, a],
                         valid[:, a],
-                        target[:, a],
-                        in_view[a],
-                        identity_sources=sources[:, :, a] if cfg.automask else None,
+                        target_s[:, a],
+                        view_s[a],
+                        identity=identity_s[a],
                         ssim_weight=cfg.ssim_weight,
                         l1_weight=cfg.l1_weight,
                     )
@@ -626,6 +659,50 @@ class Depth360Module(L.LightningModule):
             losses["J_pose"] = sum(pose_loss(T_AB[:, s], batch["T_ref"][:, s]) for s in range(n_src)) / n_src
         extras["T_AB"] = T_AB
         return losses, extras
+
+    def pyramid_level(
+        self,
+        disp: torch.Tensor,
+        cameras: list[CameraModel],
+        target: torch.Tensor,
+        sources: torch.Tensor,
+        mask: torch.Tensor,
+    ) -> tuple:
+        """J_bimg's inputs at a coarser scale's own resolution (``loss.image_scales=pyramid``).
+
+        Args:
+            disp: ``(B * L, 1, h_s, w_s)`` the scale's disparity; target ``(B, L, 3, h, w)``, sources
+                ``(B, S, L, 3, h, w)``, mask ``(B, L, 1, h, w)`` at the lens size.
+
+        Returns:
+            per lens points ``(B, 3, h_s, w_s)``, the images and mask area-downsampled to
+            ``(h_s, w_s)``, per lens the scored pixels and the auto-masking identity errors (None
+            without auto-masking).
+        """
+        cfg = self.loss_cfg
+        b, n = target.shape[:2]
+        size = tuple(disp.shape[-2:])
+
+        def down(x: torch.Tensor) -> torch.Tensor:
+            return F.interpolate(x.flatten(0, -4), size, mode="area").view(*x.shape[:-2], *size)
+
+        target_s, sources_s = down(target), down(sources)
+        mask_s = down(mask.to(target.dtype)) > 0.999
+        depth = disp_to_depth(disp, self.min_depth, self.max_depth)[1].view(b, n, 1, *size)
+        points, view = [], []
+        for a in range(n):
+            rays, valid = cameras[a].rays(*size)
+            points.append(rays * self.z_depth(depth[:, a], rays))
+            view.append(valid & mask_s[:, a])
+        identity = [
+            identity_errors(
+                sources_s[:, :, a], target_s[:, a], ssim_weight=cfg.ssim_weight, l1_weight=cfg.l1_weight
+            )
+            if cfg.automask
+            else None
+            for a in range(n)
+        ]
+        return points, target_s, sources_s, mask_s, view, identity
 
     def sim_losses(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """J_depth on a batch of simulator pairs (summed over lenses, averaged over scales), on the

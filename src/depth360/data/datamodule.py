@@ -44,6 +44,8 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
         eval_batch_size: validation/test batch size.
         train_sources: which kinds feed training (``real``, ``sim``).
         n_g, m_r: source window and footprint steps (paper: 5, 5).
+        source_frames: ``random`` (the paper: one source within +-n_g) or ``both`` (one before and one
+            after the target, monodepth2's -1/+1 within +-n_g).
         flip_prob: horizontal-flip augmentation probability.
         on_error: ``raise`` or ``skip`` bad samples (skips are counted and reported).
         num_workers: DataLoader workers.
@@ -70,6 +72,7 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
         num_workers: int = 2,
         max_eval_samples: int | None = None,
         builtin_sequences: str = "real",
+        source_frames: str = "random",
     ) -> None:
         super().__init__()
         unknown = set(train_sources) - {"real", "sim"}
@@ -85,6 +88,7 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
         self.eval_batch_size = eval_batch_size
         self.train_sources = tuple(train_sources)
         self.n_g, self.m_r, self.flip_prob = n_g, m_r, flip_prob
+        self.source_frames = source_frames
         self.on_error, self.num_workers = on_error, num_workers
         self.max_eval_samples = max_eval_samples
         if builtin_sequences not in ("real", "sim"):
@@ -144,6 +148,7 @@ class Depth360DataModule(ResumableTrainData, L.LightningDataModule):
                     n_g=self.n_g,
                     m_r=self.m_r,
                     flip_prob=self.flip_prob,
+                    source_frames=self.source_frames,
                     **common,
                 )
             if "sim" in self.train_sources:

@@ -102,6 +102,9 @@ class GSSequenceDataset(Dataset):
         mode: ``train`` (A + a random source B, velocities, footprint) or ``eval`` (A with GT depth and
             floor mask for evaluation; GT depth is read only in this mode).
         n_g: sources within +-n_g steps.
+        source_frames: ``random`` (the paper: one source drawn within +-n_g) or ``both`` (one drawn
+            before and one after the target, as monodepth2's -1/+1: J_bimg's per-pixel min then also
+            picks the source in which a target pixel is not occluded).
         m_r: footprint steps +-m_r.
         flip_prob: probability of the horizontal-flip augmentation (train mode).
         on_error: ``raise`` (default) or ``skip``: bad frames are dropped and counted in ``skipped``.
@@ -122,9 +125,13 @@ class GSSequenceDataset(Dataset):
         flip_prob: float = 0.0,
         on_error: str = "raise",
         rig: CameraRig | None = None,
+        source_frames: str = "random",
     ) -> None:
         if mode not in ("train", "eval"):
             raise ValueError(f"mode: expected 'train' or 'eval', got {mode!r}")
+        if source_frames not in ("random", "both"):
+            raise ValueError(f"source_frames: expected 'random' or 'both', got {source_frames!r}")
+        self.source_frames = source_frames
         if on_error not in ("raise", "skip"):
             raise ValueError(f"on_error: expected 'raise' or 'skip', got {on_error!r}")
         if n_g < 1 or m_r < 0:
@@ -289,12 +296,17 @@ class GSSequenceDataset(Dataset):
             raise DataError(
                 f"{seq.root}: frame {seq.frames[pos].stem} has no source frame within +-{self.n_g}"
             )
-        src = cands[int(torch.randint(len(cands), (), generator=gen))]
+        if self.source_frames == "random":
+            srcs = [cands[int(torch.randint(len(cands), (), generator=gen))]]
+        else:  # one before and one after the target (a sequence end: both from the side that exists)
+            before, after = [c for c in cands if c < pos], [c for c in cands if c > pos]
+            sides = [before or after, after or before]
+            srcs = [side[int(torch.randint(len(side), (), generator=gen))] for side in sides]
         table = seq.velocities
         if flip:
             table = VelocityTable(table.frame, table.time, table.v, -table.omega, table.bad_rows)
-        pose_b = _step_poses(table, pos, src)
-        T_ref = self.rig.camera_motion(se2_to_matrix(pose_b).unsqueeze(0))[0].float()
+        poses_b = torch.stack([_step_poses(table, pos, src) for src in srcs])
+        T_ref = self.rig.camera_motion(se2_to_matrix(poses_b)).float()
         steps = range(-self.m_r, self.m_r + 1)
         foot, foot_valid = [], []
         for k in steps:
@@ -304,10 +316,10 @@ class GSSequenceDataset(Dataset):
             foot_valid.append(ok)
         return {
             "target": self._image(seq, pos, flip),
-            "sources": self._image(seq, src, flip).unsqueeze(0),
+            "sources": torch.stack([self._image(seq, src, flip) for src in srcs]),
             "mask": self._mask(seq, flip),
-            "source_offsets": torch.tensor([src - pos]),
-            "T_ref": T_ref.unsqueeze(0),
+            "source_offsets": torch.tensor([src - pos for src in srcs]),
+            "T_ref": T_ref,
             "footprint_poses": torch.stack(foot).float(),
             "footprint_valid": torch.tensor(foot_valid),
             "flipped": torch.tensor(flip),

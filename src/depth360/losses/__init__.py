@@ -8,9 +8,11 @@ from depth360.losses.floor import footprint_consistency_loss, lower_boundary_los
 from depth360.losses.photometric import (
     INVALID_ERROR,
     blended_image_loss,
+    identity_errors,
     masked_mean,
     min_reprojection_loss,
     photometric_error,
+    photometric_errors,
 )
 from depth360.losses.pose import pose_loss
 from depth360.losses.smoothness import smoothness_loss
@@ -20,10 +22,12 @@ __all__ = [
     "alhashim_depth_loss",
     "blended_image_loss",
     "footprint_consistency_loss",
+    "identity_errors",
     "lower_boundary_loss",
     "masked_mean",
     "min_reprojection_loss",
     "photometric_error",
+    "photometric_errors",
     "pose_loss",
     "smoothness_loss",
 ]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import kornia
 import torch
+from kornia.filters import filter2d_separable, get_gaussian_kernel1d
 
 from depth360.utils.checks import check_shape
 
@@ -38,6 +39,48 @@ def photometric_error(
     d_ssim = (
         ((1.0 - kornia.metrics.ssim(pred, target, 3, padding="same")) / 2).clamp(0, 1).mean(1, keepdim=True)
     )
+    return ssim_weight * d_ssim + l1_weight * l1
+
+
+def photometric_errors(
+    candidates: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
+) -> torch.Tensor:
+    """:func:`photometric_error` of K candidate images of one target, computed in one pass.
+
+    Equal to stacking ``photometric_error(candidates[:, k], target)`` over ``k`` (within float rounding:
+    the same kornia 3x3 Gaussian window, sigma 1.5, reflect padding, and SSIM constants), but the
+    target's local mean and second moment are filtered once rather than K times, and each candidate's
+    three filtered maps (mean, second moment, cross moment) go through one separable convolution.
+    J_bimg scores six to eight candidates per target lens and scale, so this is most of its cost.
+
+    Args:
+        candidates: ``(B, K, 3, H, W)`` images in [0, 1] (reconstructions, identity sources).
+        target: ``(B, 3, H, W)``.
+
+    Returns:
+        ``(B, K, H, W)`` errors.
+    """
+    check_shape("candidates", candidates, ("B", "K", "C", "H", "W"))
+    b, k, c, h, w = candidates.shape
+    check_shape("target", target, (b, c, h, w))
+    l1 = (candidates - target.unsqueeze(1)).abs().mean(2)
+    if ssim_weight == 0:
+        return l1_weight * l1
+    kernel = get_gaussian_kernel1d(3, 1.5, device=target.device, dtype=target.dtype)
+    y_stats = filter2d_separable(torch.cat([target, target * target], 1), kernel, kernel)
+    mu_y, e_yy = y_stats.view(b, 1, 2, c, h, w).unbind(2)
+    y = target.unsqueeze(1)
+    x_stats = filter2d_separable(
+        torch.cat([candidates, candidates * candidates, candidates * y], 2).flatten(0, 1), kernel, kernel
+    )
+    mu_x, e_xx, e_xy = x_stats.view(b, k, 3, c, h, w).unbind(2)
+    c1, c2 = 0.01**2, 0.03**2
+    mu_xy = mu_x * mu_y
+    mu_xx, mu_yy = mu_x * mu_x, mu_y * mu_y
+    num = (2.0 * mu_xy + c1) * (2.0 * (e_xy - mu_xy) + c2)
+    den = (mu_xx + mu_yy + c1) * ((e_xx - mu_xx) + (e_yy - mu_yy) + c2)
+    ssim = num / (den + 1e-12)
+    d_ssim = ((1.0 - ssim) / 2).clamp(0, 1).mean(2)
     return ssim_weight * d_ssim + l1_weight * l1
 
 
@@ -75,6 +118,23 @@ def min_reprojection_loss(
     return masked_mean(best, scored), best, choice
 
 
+def identity_errors(
+    sources: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
+) -> torch.Tensor:
+    """Errors of the unwarped sources for monodepth2's auto-masking, with its tie-breaking noise.
+
+    They depend on neither depth nor pose, so one evaluation serves every scale of a step.
+
+    Args:
+        sources: ``(B, S, 3, H, W)`` unwarped source images; target: ``(B, 3, H, W)``.
+
+    Returns:
+        ``(B, S, H, W)`` errors (+ 1e-5 Gaussian noise, so a static pixel is never tied).
+    """
+    errors = photometric_errors(sources, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
+    return errors + 1e-5 * torch.randn_like(errors)
+
+
 def blended_image_loss(
     recon: torch.Tensor,
     valid: torch.Tensor,
@@ -82,6 +142,7 @@ def blended_image_loss(
     scored: torch.Tensor,
     *,
     identity_sources: torch.Tensor | None = None,
+    identity: torch.Tensor | None = None,
     ssim_weight: float = 0.85,
     l1_weight: float = 0.15,
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -96,6 +157,9 @@ def blended_image_loss(
         identity_sources: ``(B, S, 3, H, W)`` unwarped source images for monodepth2's auto-masking
             (their errors join the min, so pixels that a static scene explains better are ignored);
             None: no auto-masking.
+        identity: ``(B, S, H, W)`` the same auto-masking entries already computed by
+            :func:`identity_errors` (a multi-scale caller computes them once); exclusive with
+            ``identity_sources``.
 
     Returns:
         The loss (scalar) and the per-pixel choice ``(B, 1, H, W)`` (argmin over reconstructions, then
@@ -103,23 +167,15 @@ def blended_image_loss(
     """
     check_shape("recon", recon, ("B", "R", 3, "H", "W"))
     check_shape("valid", valid, (recon.shape[0], recon.shape[1], 1, recon.shape[3], recon.shape[4]))
-    errors = [
-        photometric_error(recon[:, r], target, ssim_weight=ssim_weight, l1_weight=l1_weight)
-        for r in range(recon.shape[1])
-    ]
+    if identity_sources is not None and identity is not None:
+        raise ValueError("blended_image_loss: pass identity_sources or identity, not both")
+    errors = photometric_errors(recon, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
     src_valid = valid[:, :, 0]
     if identity_sources is not None:
-        identity = torch.cat(
-            [
-                photometric_error(
-                    identity_sources[:, s], target, ssim_weight=ssim_weight, l1_weight=l1_weight
-                )
-                for s in range(identity_sources.shape[1])
-            ],
-            dim=1,
-        )
-        identity = identity + 1e-5 * torch.randn_like(identity)  # break ties as monodepth2
-        errors.append(identity)
+        identity = identity_errors(identity_sources, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
+    if identity is not None:
+        check_shape("identity", identity, (recon.shape[0], "S", recon.shape[3], recon.shape[4]))
+        errors = torch.cat([errors, identity], 1)
         src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
-    loss, _, choice = min_reprojection_loss(torch.cat(errors, 1), src_valid, scored)
+    loss, _, choice = min_reprojection_loss(errors, src_valid, scored)
     return loss, choice
