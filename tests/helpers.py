@@ -23,6 +23,14 @@ TINY = [
 ]
 
 
+#: The tiny preset with the clean domain's sequences written, as ``ensure_builtin`` overrides (the
+#: ladder tests pass the same as ``+data.builtin...`` Hydra overrides).
+TINY_SEQUENCE_OVERRIDES = {
+    "domains": {"sim": {"write_sequences": True, "frames": 40, "stride": 1, "reflection": 0.0}},
+    "kitti": {"enabled": False},
+}
+
+
 def compose_train(overrides: list[str], out: Path, cache: Path | None = None) -> DictConfig:
     """The composed training config with run and cache folders pointed at ``out`` / ``cache``."""
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 import torch
-from helpers import TINY, clean_sim_sequences, run_train
+from helpers import TINY, TINY_SEQUENCE_OVERRIDES, clean_sim_sequences, run_train
 
 from depth360.data import GSSequenceDataset
 from depth360.sim.landscape import VARIANTS, landscape, load_batch
@@ -20,7 +20,7 @@ SIZE = 64
 #: The tiny preset with the clean domain's sequences written (what the ladder preset adds).
 TINY_SEQUENCES = [
     *TINY,
-    "+data.builtin.domains={sim:{write_sequences:true,frames:40,stride:1}}",
+    "+data.builtin.domains={sim:{write_sequences:true,frames:40,stride:1,reflection:0.0}}",
     "+data.builtin.kitti={enabled:false}",
 ]
 
@@ -71,29 +71,51 @@ def test_both_source_frames_one_before_one_after_with_their_own_motion(sequences
         GSSequenceDataset(sequences_root, "train", (SIZE, SIZE), source_frames="three")
 
 
-def test_rung_a_trains_and_lowers_j_bimg(sim_cache, tmp_path):
-    """Rung a's training runs end to end on a tiny set and lowers J_bimg (true lens, reference pose, no
-    GT). What it does not show yet: after 150 steps the log-range correlation of the trained frames'
-    depth with GT was 0.32 against the untrained network's 0.39 (measured 2026-12-16) - depth structure
-    needs the full schedule (docs/ladder.md: rung a on held-out scenes, 0.49 vs the constant's 0.64)."""
-    import csv
+def _log_corr(pred: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor) -> float:
+    """Pearson correlation of log range over the valid pixels, per image, averaged."""
+    out = []
+    for p, g, v in zip(pred.flatten(0, 1), gt.flatten(0, 1), valid.flatten(0, 1)):
+        x, y = p[v].log(), g[v].log()
+        x, y = x - x.mean(), y - y.mean()
+        out.append(float((x * y).sum() / (x.norm() * y.norm())))
+    return sum(out) / len(out)
+
+
+def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
+    """Rung a's mechanism on the tiny clean sequences: J_bimg alone (true lens, reference pose, no GT)
+    moves the network from its constant initial depth toward the GT geometry - J_bimg of its depth on
+    training frames closes part of the gap between the constant and GT, and its log range correlates
+    with GT's (the untrained network predicts a constant, correlation ~0)."""
+    from depth360.inference import load_model
+    from depth360.sim import ensure_builtin
+    from depth360.sim.landscape import depth_variants, j_bimg
 
     overrides = [
         "+experiment=selfsup_oracle_pose",
         *TINY_SEQUENCES,
         "data.batch_size_real=4",
-        "data.lens_size=[64,64]",
         "test=false",
         "trainer.max_steps=150",
         "trainer.val_check_interval=1.0",
         "trainer.check_val_every_n_epoch=1",
         "trainer.log_every_n_steps=5",
-        "model.optim.lr=3e-4",
     ]
     run_train(overrides, tmp_path / "rung_a", sim_cache)
-    rows = list(csv.DictReader(open(next((tmp_path / "rung_a").rglob("metrics.csv")))))
-    j = [float(r["train/J_bimg"]) for r in rows if r.get("train/J_bimg")]
-    assert sum(j[-3:]) / 3 < 0.9 * sum(j[:3]) / 3
+    root = ensure_builtin("tiny", cache_dir=sim_cache, progress=False, **TINY_SEQUENCE_OVERRIDES).gs_sim_root
+    batch, lenses = load_batch(root, "train", SIZE, n_g=5, samples=8)
+    model = load_model(next((tmp_path / "rung_a").rglob("last.ckpt")))
+    with torch.no_grad():
+        pred = model.predict_eval_views(batch["target"])[0]
+    valid = (batch["depth"] > 0) & (batch["range"] > 0) & batch["mask"]
+    variants = depth_variants(batch["depth"], batch["range"], valid)
+    cos = torch.where(valid, batch["depth"] / batch["range"].clamp_min(1e-9), torch.zeros_like(pred))
+    j = {k: j_bimg(batch, lenses, variants[k], automask=True) for k in ("gt", "constant")}
+    j["trained"] = j_bimg(batch, lenses, pred * cos, automask=True)
+    corr = _log_corr(pred[:, :, 0], batch["range"][:, :, 0], valid[:, :, 0])
+    print("J_bimg:", {k: round(v, 4) for k, v in j.items()}, "log-range correlation:", round(corr, 3))
+    # Measured 2026-12-17: gt 0.0357, constant 0.0389, trained 0.0372 (half the gap closed), r = 0.70.
+    assert j["trained"] < j["constant"] - 0.25 * (j["constant"] - j["gt"])
+    assert corr > 0.5
 
 
 #: Each rung: what it trains and whether it is evaluated median-scaled.

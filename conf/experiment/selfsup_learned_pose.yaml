@@ -9,6 +9,9 @@ defaults:
 task_name: selfsup_learned_pose
 model:
   pose_source: net
+  # The pose net reads the 360 view at half resolution (64 x 256): ego-motion needs less detail
+  # than depth, and at full resolution its two calls per sample would double the step.
+  pose_input_scale: 0.5
 loss:
   pose: true
 callbacks:

@@ -32,6 +32,9 @@ loss:
   # The setting where GT is the clearest minimum of J_bimg (scripts/jbimg_landscape.py, docs/ladder.md):
   # 128 px, N_g = 5, auto-masking on.
   automask: true
+  # Coarse scales compare downsampled images: the same held-out depth at step 500 as monodepth2's
+  # upsampling (0.171 vs 0.173 median-scaled Abs-Rel) at 1.3x the training speed.
+  image_scales: pyramid
 trainer:
   max_steps: 1000
   val_check_interval: 500
