@@ -84,6 +84,11 @@ class LossConfig:
     blending: bool = True  # min over B's front and back lens; False: same lens only
     automask: bool = False  # monodepth2's auto-masking (single-camera mode)
     scales: tuple[int, ...] = (0, 1, 2, 3)
+    #: How J_bimg reads the coarser scales' disparities: ``upsample`` (monodepth2: each disparity is
+    #: upsampled and the images are compared at the input resolution) or ``pyramid`` (monodepth /
+    #: SfMLearner: scale s warps images area-downsampled by 2^s, so a depth error moves a pixel 2^s
+    #: times less there and the coarse scales' gradients reach further; about 3x cheaper).
+    image_scales: str = "upsample"
     #: Let J_lbl's gradient reach the camera (the paper: J_lbl is a function of the point cloud, so of
     #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
     #: lens closer to the truth and cost depth accuracy (README, "Design decisions").
@@ -117,6 +122,10 @@ class LossConfig:
         self.scales = tuple(int(s) for s in self.scales)
         if not self.scales or min(self.scales) < 0 or max(self.scales) > 3:
             raise ValueError(f"loss.scales: expected a non-empty subset of 0..3, got {self.scales}")
+        if self.image_scales not in ("upsample", "pyramid"):
+            raise ValueError(
+                f"loss.image_scales: expected 'upsample' or 'pyramid', got {self.image_scales!r}"
+            )
 
 
 @dataclass
@@ -184,13 +193,23 @@ REFERENCE_VIEWS = ("oracle", "oracle_z80", "constant", "constant_z80")
 
 
 def check_model_args(
-    lens_size, n_lenses, depth_output, pose_input, pose_source, min_depth, max_depth, init_depth
+    lens_size,
+    n_lenses,
+    depth_output,
+    pose_input,
+    pose_source,
+    min_depth,
+    max_depth,
+    init_depth,
+    pose_input_scale=1.0,
 ) -> tuple[int, int]:
     """Check the module's scalar arguments by name; returns ``lens_size`` as ints."""
     if n_lenses not in (1, 2):
         raise ValueError(f"n_lenses: expected 1 or 2, got {n_lenses}")
     if pose_input not in ("spherical", "front"):
         raise ValueError(f"pose_input: expected 'spherical' or 'front', got {pose_input!r}")
+    if not 0 < pose_input_scale <= 1:
+        raise ValueError(f"model.pose_input_scale: expected a factor in (0, 1], got {pose_input_scale}")
     size = (int(lens_size[0]), int(lens_size[1]))
     if size[0] % 32 or size[1] % 32 or min(size) < 64:
         # The decoder's reflection padding needs >= 2 pixels at the encoder's stride 32.

@@ -263,6 +263,11 @@ class EvaluationHooks:
     group per evaluation set of the data module, fed by :func:`update_metrics`, logged and kept as
     ``test_results`` at the end of a test."""
 
+    def predict_eval(self, images: torch.Tensor, intrinsics: torch.Tensor | None = None) -> tuple:
+        """Z-depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
+        _, z, _, cameras = self.predict_eval_views(images, intrinsics)  # type: ignore[attr-defined]
+        return z, cameras
+
     def snippet_positions(self, snippet: torch.Tensor) -> torch.Tensor:
         """``(B, F, 3)`` camera positions of a ``(B, F, L, 3, h, w)`` snippet (:func:`snippet_positions`)."""
         return snippet_positions(self.predict_pose, snippet)  # type: ignore[attr-defined]

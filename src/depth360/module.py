@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from functools import partial
 from typing import Any
 
 import lightning as L
@@ -44,14 +45,16 @@ from depth360.geometry import CameraRig, footprint_depth, footprint_disc
 from depth360.losses import (
     alhashim_depth_loss,
     footprint_consistency_loss,
+    identity_entries,
     image_loss,
     lower_boundary_loss,
     pose_loss,
+    pyramid_level,
     reconstructions,
     smoothness_loss,
 )
 from depth360.nets import DepthDecoder, PoseNet, ResnetEncoder, depth_to_disp, disp_to_depth
-from depth360.nets.pose import ordered_pose
+from depth360.nets.pose import ordered_pose, pose_view
 from depth360.utils.checks import validate_batch
 from depth360.utils.rng import seeded_rng
 
@@ -74,6 +77,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             median depth of the domain (the decoder's output biases are set to it); None keeps
             monodepth2's init (sigmoid 0.5, i.e. ~2 * min_depth).
         pose_input: ``spherical`` (both lenses side by side, the full 360 view) or ``front``.
+        pose_input_scale: the pose net sees its images area-resized by this factor (1 = the paper;
+            ego-motion needs less resolution than depth, and the pose net's cost falls with its square).
         pose_source: ``net`` (f_pose, the paper) or ``reference``: T_AB taken from the batch's
             reference motion (integrated velocities; exact on the simulator), for experiments that
             learn depth with the pose given (the self-supervision ladder's first rung).
@@ -94,6 +99,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         depth_output: str = "z",
         init_depth: float | None = None,
         pose_input: str = "spherical",
+        pose_input_scale: float = 1.0,
         pose_source: str = "net",
         rig: Mapping | None = None,
         camera: Mapping | None = None,
@@ -105,12 +111,12 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
-        args = (depth_output, pose_input, pose_source, min_depth, max_depth, init_depth)
+        args = (depth_output, pose_input, pose_source, min_depth, max_depth, init_depth, pose_input_scale)
         self.lens_size = check_model_args(lens_size, n_lenses, *args)
         self.n_lenses = n_lenses
         self.min_depth, self.max_depth = float(min_depth), float(max_depth)
         self.depth_output, self.pose_source = depth_output, pose_source
-        self.pose_input = pose_input
+        self.pose_input, self.pose_input_scale = pose_input, float(pose_input_scale)
         self.rig = CameraRig(**dict(rig or {}))
         self.camera_cfg: CameraConfig = from_mapping(CameraConfig, camera, "camera")
         self.loss_cfg: LossConfig = from_mapping(LossConfig, loss, "loss")
@@ -175,10 +181,6 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         )
         return self.camera(features, batch, flipped, features_flip, intrinsics, frozen=frozen)
 
-    @property
-    def dtype_(self) -> torch.dtype:
-        return self.T_fb.dtype
-
     def predict_depth(self, images: torch.Tensor) -> tuple[list[torch.Tensor], dict[int, torch.Tensor]]:
         """``images (N, 3, h, w)`` -> encoder features and ``{scale: disparity (N, 1, h/2^s, w/2^s)}``."""
         features = self.depth_encoder(images)
@@ -200,12 +202,6 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             return depth
         return depth / torch.linalg.vector_norm(rays, dim=1, keepdim=True)
 
-    def _pose_image(self, images: torch.Tensor) -> torch.Tensor:
-        """``(B, L, 3, h, w)`` -> the pose net's view: lenses side by side, or the front lens."""
-        if self.pose_input == "front" or self.n_lenses == 1:
-            return images[:, 0]
-        return torch.cat(list(images.unbind(1)), dim=-1)
-
     def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
         """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``
         (:func:`depth360.nets.pose.ordered_pose`: the pair in temporal order, as monodepth2)."""
@@ -213,7 +209,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             raise RuntimeError(
                 "predict_pose: this configuration trains no pose network (loss.image and loss.pose off)"
             )
-        return ordered_pose(self.pose_net, self._pose_image(target), self._pose_image(source), offset)
+        view = partial(pose_view, front_only=self.pose_input == "front", scale=self.pose_input_scale)
+        return ordered_pose(self.pose_net, view(target), view(source), offset)
 
     # ------------------------------------------------------------------ the warps (eq. trans)
     def lens_transform(self, lens: int) -> torch.Tensor:
@@ -282,11 +279,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         j_bimg = j_lbl = j_fcl = j_sm = target.new_zeros(())
         extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
         # Rays depend on the camera only: one evaluation per lens serves every scale.
-        rays, in_view = [], []
-        for a in range(n):
-            r, v = cameras[a].rays(*self.lens_size)
-            rays.append(r)
-            in_view.append(v & mask[:, a])
+        rays_valid = [cameras[a].rays(*self.lens_size) for a in range(n)]
+        rays, in_view = [r for r, _ in rays_valid], [v & mask[:, a] for a, (_, v) in enumerate(rays_valid)]
         use_fcl = cfg.fcl and "footprint_poses" in batch
         if use_fcl:
             with torch.no_grad():  # D_bar: pixel positions through the current camera, values Z
@@ -296,12 +290,20 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
                 ]
             extras["footprint"] = [m for _, m in foot]
         n_scales = len(cfg.scales)
+        w = dict(automask=cfg.image and cfg.automask, ssim_weight=cfg.ssim_weight, l1_weight=cfg.l1_weight)
+        identity = identity_entries(target, sources, **w)  # auto-masking: the same at every scale
         for scale in cfg.scales:
             depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
             z = [self.z_depth(depth[:, a], rays[a]) for a in range(n)]
             points = [rays[a] * z[a] for a in range(n)]  # f_backproj, eq. (bproj)
             if cfg.image:
-                bimg = image_loss(points, cameras, T_AB, sources, target, mask, in_view, **self._image_args())
+                level = (points, target, sources, mask, in_view, identity)
+                if cfg.image_scales == "pyramid" and scale > 0:  # compare at the scale's own size
+                    d = disp_to_depth(disps[scale], self.min_depth, self.max_depth)[1]
+                    d, rng = d.view(b, n, 1, *d.shape[-2:]), self.depth_output == "range"
+                    level = pyramid_level(d, cameras, target, sources, mask, range_output=rng, **w)
+                p, tg, src, m, sc, ident = level
+                bimg = image_loss(p, cameras, T_AB, src, tg, m, sc, identity=ident, **self._image_args())
                 for loss_a in bimg.per_lens:
                     j_bimg = j_bimg + loss_a / n_scales
                 if scale == 0:
@@ -401,13 +403,6 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         return {"loss": total, "extras": extras}
 
     # ------------------------------------------------------------------ evaluation
-    def predict_eval(
-        self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
-    ) -> tuple[torch.Tensor, list[CameraModel]]:
-        """Z-depth ``(B, L, 1, h, w)`` and cameras of ``(B, L, 3, h, w)`` images (no augmentation)."""
-        _, z, _, cameras = self.predict_eval_views(images, intrinsics)
-        return z, cameras
-
     def predict_eval_views(
         self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, list[CameraModel]]:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import kornia
 import torch
 import torch.nn.functional as F
+from kornia.filters import filter2d_separable, get_gaussian_kernel1d
 
 from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.utils.checks import check_shape
@@ -43,6 +44,48 @@ def photometric_error(
     d_ssim = (
         ((1.0 - kornia.metrics.ssim(pred, target, 3, padding="same")) / 2).clamp(0, 1).mean(1, keepdim=True)
     )
+    return ssim_weight * d_ssim + l1_weight * l1
+
+
+def photometric_errors(
+    candidates: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
+) -> torch.Tensor:
+    """:func:`photometric_error` of K candidate images of one target, computed in one pass.
+
+    Equal to stacking ``photometric_error(candidates[:, k], target)`` over ``k`` (within float rounding:
+    the same kornia 3x3 Gaussian window, sigma 1.5, reflect padding, and SSIM constants), but the
+    target's local mean and second moment are filtered once rather than K times, and each candidate's
+    three filtered maps (mean, second moment, cross moment) go through one separable convolution.
+    J_bimg scores six to eight candidates per target lens and scale, so this is most of its cost.
+
+    Args:
+        candidates: ``(B, K, 3, H, W)`` images in [0, 1] (reconstructions, identity sources).
+        target: ``(B, 3, H, W)``.
+
+    Returns:
+        ``(B, K, H, W)`` errors.
+    """
+    check_shape("candidates", candidates, ("B", "K", "C", "H", "W"))
+    b, k, c, h, w = candidates.shape
+    check_shape("target", target, (b, c, h, w))
+    l1 = (candidates - target.unsqueeze(1)).abs().mean(2)
+    if ssim_weight == 0:
+        return l1_weight * l1
+    kernel = get_gaussian_kernel1d(3, 1.5, device=target.device, dtype=target.dtype)
+    y_stats = filter2d_separable(torch.cat([target, target * target], 1), kernel, kernel)
+    mu_y, e_yy = y_stats.view(b, 1, 2, c, h, w).unbind(2)
+    y = target.unsqueeze(1)
+    x_stats = filter2d_separable(
+        torch.cat([candidates, candidates * candidates, candidates * y], 2).flatten(0, 1), kernel, kernel
+    )
+    mu_x, e_xx, e_xy = x_stats.view(b, k, 3, c, h, w).unbind(2)
+    c1, c2 = 0.01**2, 0.03**2
+    mu_xy = mu_x * mu_y
+    mu_xx, mu_yy = mu_x * mu_x, mu_y * mu_y
+    num = (2.0 * mu_xy + c1) * (2.0 * (e_xy - mu_xy) + c2)
+    den = (mu_xx + mu_yy + c1) * ((e_xx - mu_xx) + (e_yy - mu_yy) + c2)
+    ssim = num / (den + 1e-12)
+    d_ssim = ((1.0 - ssim) / 2).clamp(0, 1).mean(2)
     return ssim_weight * d_ssim + l1_weight * l1
 
 
@@ -80,6 +123,23 @@ def min_reprojection_loss(
     return masked_mean(best, scored), best, choice
 
 
+def identity_errors(
+    sources: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
+) -> torch.Tensor:
+    """Errors of the unwarped sources for monodepth2's auto-masking, with its tie-breaking noise.
+
+    They depend on neither depth nor pose, so one evaluation serves every scale of a step.
+
+    Args:
+        sources: ``(B, S, 3, H, W)`` unwarped source images; target: ``(B, 3, H, W)``.
+
+    Returns:
+        ``(B, S, H, W)`` errors (+ 1e-5 Gaussian noise, so a static pixel is never tied).
+    """
+    errors = photometric_errors(sources, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
+    return errors + 1e-5 * torch.randn_like(errors)
+
+
 def blended_image_loss(
     recon: torch.Tensor,
     valid: torch.Tensor,
@@ -87,6 +147,7 @@ def blended_image_loss(
     scored: torch.Tensor,
     *,
     identity_sources: torch.Tensor | None = None,
+    identity: torch.Tensor | None = None,
     ssim_weight: float = 0.85,
     l1_weight: float = 0.15,
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -101,6 +162,9 @@ def blended_image_loss(
         identity_sources: ``(B, S, 3, H, W)`` unwarped source images for monodepth2's auto-masking
             (their errors join the min, so pixels that a static scene explains better are ignored);
             None: no auto-masking.
+        identity: ``(B, S, H, W)`` the same auto-masking entries already computed by
+            :func:`identity_errors` (a multi-scale caller computes them once); exclusive with
+            ``identity_sources``.
 
     Returns:
         The loss (scalar) and the per-pixel choice ``(B, 1, H, W)`` (argmin over reconstructions, then
@@ -108,26 +172,87 @@ def blended_image_loss(
     """
     check_shape("recon", recon, ("B", "R", 3, "H", "W"))
     check_shape("valid", valid, (recon.shape[0], recon.shape[1], 1, recon.shape[3], recon.shape[4]))
-    errors = [
-        photometric_error(recon[:, r], target, ssim_weight=ssim_weight, l1_weight=l1_weight)
-        for r in range(recon.shape[1])
-    ]
+    if identity_sources is not None and identity is not None:
+        raise ValueError("blended_image_loss: pass identity_sources or identity, not both")
+    errors = photometric_errors(recon, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
     src_valid = valid[:, :, 0]
     if identity_sources is not None:
-        identity = torch.cat(
-            [
-                photometric_error(
-                    identity_sources[:, s], target, ssim_weight=ssim_weight, l1_weight=l1_weight
-                )
-                for s in range(identity_sources.shape[1])
-            ],
-            dim=1,
-        )
-        identity = identity + 1e-5 * torch.randn_like(identity)  # break ties as monodepth2
-        errors.append(identity)
+        identity = identity_errors(identity_sources, target, ssim_weight=ssim_weight, l1_weight=l1_weight)
+    if identity is not None:
+        check_shape("identity", identity, (recon.shape[0], "S", recon.shape[3], recon.shape[4]))
+        errors = torch.cat([errors, identity], 1)
         src_valid = torch.cat([src_valid, torch.ones_like(identity, dtype=torch.bool)], 1)
-    loss, _, choice = min_reprojection_loss(torch.cat(errors, 1), src_valid, scored)
+    loss, _, choice = min_reprojection_loss(errors, src_valid, scored)
     return loss, choice
+
+
+def downsample_images(
+    size: tuple[int, int], target: torch.Tensor, sources: torch.Tensor, mask: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """J_bimg's images at a coarser scale (``loss.image_scales=pyramid``), area-downsampled.
+
+    Args:
+        size: ``(h_s, w_s)``; target ``(B, L, 3, h, w)``, sources ``(B, S, L, 3, h, w)``, mask
+            ``(B, L, 1, h, w)`` bool.
+
+    Returns:
+        The three at ``(h_s, w_s)``; a coarse pixel is in the mask when all its fine pixels are.
+    """
+
+    def down(x: torch.Tensor) -> torch.Tensor:
+        return F.interpolate(x.flatten(0, -4), size, mode="area").view(*x.shape[:-2], *size)
+
+    return down(target), down(sources), down(mask.to(target.dtype)) > 0.999
+
+
+def identity_entries(
+    target: torch.Tensor, sources: torch.Tensor, *, automask: bool, ssim_weight: float, l1_weight: float
+) -> list[torch.Tensor | None]:
+    """Per lens of ``target (B, L, 3, h, w)``, the :func:`identity_errors` of ``sources
+    (B, S, L, 3, h, w)`` for auto-masking; None for every lens without it."""
+    w = {"ssim_weight": ssim_weight, "l1_weight": l1_weight}
+    return [
+        identity_errors(sources[:, :, a], target[:, a], **w) if automask else None
+        for a in range(target.shape[1])
+    ]
+
+
+def pyramid_level(
+    depth: torch.Tensor,
+    cameras: Sequence,
+    target: torch.Tensor,
+    sources: torch.Tensor,
+    mask: torch.Tensor,
+    *,
+    range_output: bool,
+    automask: bool,
+    ssim_weight: float = 0.85,
+    l1_weight: float = 0.15,
+) -> tuple:
+    """J_bimg's inputs at a coarser scale's own resolution (``loss.image_scales=pyramid``).
+
+    Args:
+        depth: ``(B, L, 1, h_s, w_s)`` the scale's depth, range (``range_output``) or Z.
+        cameras: per lens, its camera; target ``(B, L, 3, h, w)``, sources ``(B, S, L, 3, h, w)``,
+            mask ``(B, L, 1, h, w)`` at the lens size.
+
+    Returns:
+        per lens the points ``(B, 3, h_s, w_s)``, the images and mask downsampled to ``(h_s, w_s)``
+        (:func:`downsample_images`), per lens the scored pixels and the auto-masking entries: the
+        arguments of :func:`image_loss` at this scale.
+    """
+    size = tuple(depth.shape[-2:])
+    target, sources, mask = downsample_images(size, target, sources, mask)
+    points, scored = [], []
+    for a, camera in enumerate(cameras):
+        rays, valid = camera.rays(*size)
+        z = depth[:, a] / torch.linalg.vector_norm(rays, dim=1, keepdim=True) if range_output else depth[:, a]
+        points.append(rays * z)
+        scored.append(valid & mask[:, a])
+    identity = identity_entries(
+        target, sources, automask=automask, ssim_weight=ssim_weight, l1_weight=l1_weight
+    )
+    return points, target, sources, mask, scored, identity
 
 
 def reconstructions(
@@ -201,6 +326,7 @@ def image_loss(
     lens_transforms: Sequence[torch.Tensor],
     source_lenses: Sequence[Sequence[int]],
     automask: bool = False,
+    identity: Sequence[torch.Tensor | None] | None = None,
     ssim_weight: float = 0.85,
     l1_weight: float = 0.15,
 ) -> ImageLoss:
@@ -216,8 +342,15 @@ def image_loss(
         mask: ``(B, L, 1, h, w)`` bool mask M (valid source pixels).
         scored: per target lens, ``(B, 1, h, w)`` bool pixels to score (M and the camera's view).
         lens_transforms, source_lenses: see :func:`reconstructions`.
+        identity: per target lens, its auto-masking entries already computed by
+            :func:`identity_errors` (they depend on neither depth nor pose, so a multi-scale caller
+            computes them once per step); None with ``automask``: computed here.
     """
     recon, valid = reconstructions(points, cameras, T_AB, sources, mask, lens_transforms, source_lenses)
+    if identity is None:
+        identity = identity_entries(
+            target, sources, automask=automask, ssim_weight=ssim_weight, l1_weight=l1_weight
+        )
     per_lens, choices = [], []
     for a in range(len(points)):
         loss_a, choice = blended_image_loss(
@@ -225,7 +358,7 @@ def image_loss(
             valid[:, a],
             target[:, a],
             scored[a],
-            identity_sources=sources[:, :, a] if automask else None,
+            identity=identity[a],
             ssim_weight=ssim_weight,
             l1_weight=l1_weight,
         )

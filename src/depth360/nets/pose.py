@@ -129,6 +129,18 @@ class PoseNet(nn.Module):
         return axis_angle[:, 0, 0], translation[:, 0, 0]
 
 
+def pose_view(images: torch.Tensor, front_only: bool = False, scale: float = 1.0) -> torch.Tensor:
+    """The pose net's view of a frame: ``(B, L, 3, h, w)`` lens images side by side (the 360 view) or
+    the front lens alone, area-resized by ``scale`` to multiples of the encoder stride (``scale < 1``
+    trades the pose net's cost, which falls with its square, for detail that ego-motion needs less
+    than depth does)."""
+    view = images[:, 0] if front_only or images.shape[1] == 1 else torch.cat(list(images.unbind(1)), dim=-1)
+    if scale == 1:
+        return view
+    size = [max(ENCODER_STRIDE, ENCODER_STRIDE * round(d * scale / ENCODER_STRIDE)) for d in view.shape[-2:]]
+    return torch.nn.functional.interpolate(view, size, mode="area")
+
+
 def ordered_pose(
     pose_net: PoseNet, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor
 ) -> torch.Tensor:
