@@ -293,15 +293,18 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         w = dict(automask=cfg.image and cfg.automask, ssim_weight=cfg.ssim_weight, l1_weight=cfg.l1_weight)
         identity = identity_entries(target, sources, **w)  # auto-masking: the same at every scale
         for scale in cfg.scales:
-            depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
-            z = [self.z_depth(depth[:, a], rays[a]) for a in range(n)]
-            points = [rays[a] * z[a] for a in range(n)]  # f_backproj, eq. (bproj)
+            coarse = cfg.image_scales == "pyramid" and scale > 0  # J_bimg at the scale's own size
+            if not coarse or cfg.lbl or use_fcl:  # the depth at the lens size, where a term reads it
+                depth = self.depth_at_input_size(disps[scale]).view(b, n, 1, *self.lens_size)
+                z = [self.z_depth(depth[:, a], rays[a]) for a in range(n)]
+                points = [rays[a] * z[a] for a in range(n)]  # f_backproj, eq. (bproj)
             if cfg.image:
-                level = (points, target, sources, mask, in_view, identity)
-                if cfg.image_scales == "pyramid" and scale > 0:  # compare at the scale's own size
+                if coarse:
                     d = disp_to_depth(disps[scale], self.min_depth, self.max_depth)[1]
                     d, rng = d.view(b, n, 1, *d.shape[-2:]), self.depth_output == "range"
                     level = pyramid_level(d, cameras, target, sources, mask, range_output=rng, **w)
+                else:
+                    level = (points, target, sources, mask, in_view, identity)
                 p, tg, src, m, sc, ident = level
                 bimg = image_loss(p, cameras, T_AB, src, tg, m, sc, identity=ident, **self._image_args())
                 for loss_a in bimg.per_lens:
