@@ -62,7 +62,11 @@ def find_runs(root: Path) -> tuple[list[dict], list[Path]]:
 
 
 def experiment_key(rec: dict) -> str:
-    return rec.get("experiment") or rec.get("task_name") or Path(rec["_path"]).parent.name
+    """The row a run belongs to: its experiment, plus ``@<schedule>`` when it ran at another schedule
+    than the CPU-sized default (``schedule=paper``), so the two never average together."""
+    name = rec.get("experiment") or rec.get("task_name") or Path(rec["_path"]).parent.name
+    schedule = (rec.get("report") or {}).get("schedule")
+    return name if schedule in (None, "cpu") else f"{name}@{schedule}"
 
 
 def _mean_std(values: list[float]) -> tuple[float, float]:

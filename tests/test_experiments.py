@@ -1,15 +1,18 @@
 """Every row of Table I is an experiment config (conf/experiment/) that runs as documented.
 
-``python train.py +experiment=<row> trainer.fast_dev_run=true`` for each row (in-process, tiny data),
-checking that the row's switches reach the module (which loss terms are trained, which networks
-are built, which evaluation mode the row reports), and the ``paper_<row>`` variants composed:
-the row's content plus the paper's schedule, nothing else.
+The rows are found, not listed: every experiment whose ``report.table`` is ``I``
+(:func:`depth360.experiments.table_rows`), so a new row is one yaml file. Each row runs as
+``python train.py +experiment=<row> trainer.fast_dev_run=true`` (in-process, tiny data), checking that
+its switches reach the module (which loss terms are trained, which networks are built, which
+evaluation mode the row reports); the paper's rows are also checked against what the paper says they
+are, and ``schedule=paper`` changes the schedule of a row and nothing else.
 """
 
 from __future__ import annotations
 
 import math
 import re
+import subprocess
 from pathlib import Path
 
 import hydra
@@ -17,8 +20,11 @@ import pytest
 from helpers import CONF, TINY, compose_train, run_train
 from omegaconf import OmegaConf
 
-#: Table I, in the paper's order.
-ROWS = [
+from depth360.experiments import table_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The paper's Table I, in its order: each is a row here, in this relative order.
+PAPER_ROWS = [
     "monodepth2_half_sphere",
     "monodepth2_half_sphere_sgt",
     "alhashim",
@@ -30,9 +36,10 @@ ROWS = [
     "ablation_wo_blending",
     "ablation_wo_jpose",
 ]
-PAPER = [f"paper_{r}" for r in ROWS]
+#: Table I as the experiments' report blocks define it.
+ROWS = table_rows("I")
 ALL_TERMS = {"J_bimg", "J_depth", "J_fcl", "J_lbl", "J_pose", "J_sm"}
-#: The loss terms each row trains (what training_step logs as train/J_*).
+#: The loss terms each of the paper's rows trains (what training_step logs as train/J_*).
 TERMS = {
     "monodepth2_half_sphere": {"J_bimg", "J_sm"},
     "monodepth2_half_sphere_sgt": {"J_bimg", "J_sm", "J_depth"},
@@ -48,7 +55,7 @@ TERMS = {
 #: Table I's † rows (median scaled) and ‡ rows (half-sphere camera).
 MEDIAN_SCALED = {"monodepth2_half_sphere", "ablation_wo_jdepth"}
 HALF_SPHERE = {"monodepth2_half_sphere", "monodepth2_half_sphere_sgt", "alhashim", "ablation_wo_cam_model"}
-#: What a paper_<row> variant changes (the paper's schedule, §IV-A), with its values.
+#: What schedule=paper changes (the paper's schedule, §IV-A), with its values.
 PAPER_SCHEDULE = {
     "data.lens_size": [128, 128],
     "data.batch_size_real": 12,
@@ -59,86 +66,93 @@ PAPER_SCHEDULE = {
     "trainer.max_steps": -1,
     "trainer.val_check_interval": 1.0,
     "trainer.check_val_every_n_epoch": 1,
+    "report.schedule": "paper",
 }
 #: Fewer test images per fast_dev_run batch than TINY (the checks here are about wiring, not values).
 FAST = [*TINY, "data.eval_batch_size=2", "trainer.fast_dev_run=true"]
 
 
-def _experiment_files() -> set[str]:
-    return {p.stem for p in (CONF / "experiment").glob("*.yaml")}
+def expected_terms(cfg) -> set[str]:
+    """The terms a config trains: its loss switches, on the sources that feed them."""
+    real, sim = "real" in cfg.data.train_sources, "sim" in cfg.data.train_sources
+    switches = {"J_bimg": "image", "J_fcl": "fcl", "J_lbl": "lbl", "J_pose": "pose", "J_sm": "smooth"}
+    terms = {t for t, key in switches.items() if real and cfg.loss[key]}
+    return terms | ({"J_depth"} if sim and cfg.loss.depth else set())
 
 
-def test_every_row_and_paper_variant_has_a_file_and_a_readme_line():
-    files = _experiment_files()
-    assert set(ROWS) | set(PAPER) <= files
+def check_row_config(name: str, cfg) -> None:
+    """A row's composed config and the module it builds agree with its report block and switches."""
+    ms = bool(cfg.report.median_scaled)
+    assert cfg.task_name == name
+    assert cfg.report.row and cfg.report.eval_set == "sim" and cfg.report.order is not None
+    suffix = "_ms" if ms else ""
+    assert cfg.optimized_metric == f"test/sim/abs_rel{suffix}"
+    assert cfg.callbacks.model_checkpoint.monitor == f"val/sim/abs_rel{suffix}"
+    assert ("sim" in cfg.data.train_sources) is (cfg.loss.depth is True)
+    model = hydra.utils.instantiate(cfg.model, _convert_="all")
+    half_sphere = cfg.camera.model == "half_sphere"
+    assert (not list(model.camera.parameters())) is half_sphere
+    photometric = cfg.loss.image or cfg.loss.pose
+    assert (model.pose_net is None) is (not photometric)
+    if cfg.loss.image:
+        assert model.source_lenses(0) == ([0, 1] if cfg.loss.blending else [0])
+    if name in PAPER_ROWS:  # what the paper says the row is
+        assert ms is (name in MEDIAN_SCALED) and half_sphere is (name in HALF_SPHERE)
+        assert expected_terms(cfg) == TERMS[name]
+        assert ("real" in cfg.data.train_sources) is (name != "alhashim")
+        assert model.camera_cfg.model == ("half_sphere" if name in HALF_SPHERE else "learned")
+        assert model.loss_cfg.automask is name.startswith("monodepth2")
+        no_blending = {"monodepth2_half_sphere", "monodepth2_half_sphere_sgt", "ablation_wo_blending"}
+        assert cfg.loss.blending is (name not in no_blending) or name == "alhashim"
+
+
+def check_row_runs(name: str, tmp_path: Path, sim_cache: Path) -> dict[str, float]:
+    """``+experiment=<name> trainer.fast_dev_run=true`` trains the row's terms and tests every set."""
+    results = run_train([*FAST, f"+experiment={name}"], tmp_path, sim_cache)
+    cfg = compose_train([f"+experiment={name}"], tmp_path)
+    trained = {k.split("/", 1)[1] for k in results if k.startswith("train/J_")}
+    assert trained == expected_terms(cfg)
+    for key in (cfg.optimized_metric, "test/sim/abs_rel", "test/sim/abs_rel_ms", "test/real/abs_rel"):
+        assert math.isfinite(results[key]), key
+    has_camera_error = any(k.startswith("test/sim/camera/") for k in results)
+    assert has_camera_error is (cfg.camera.model != "half_sphere")
+    return results
+
+
+def test_the_papers_rows_are_table1_rows_in_the_papers_order():
+    assert [r for r in ROWS if r in PAPER_ROWS] == PAPER_ROWS
+    orders = [compose_train([f"+experiment={r}"], Path("/nonexistent")).report.order for r in ROWS]
+    assert len(set(orders)) == len(orders), f"rows sharing a report.order: {dict(zip(ROWS, orders))}"
+
+
+def test_every_paper_row_has_a_readme_line():
     readme = (CONF / "experiment" / "README.md").read_text()
-    for name in ROWS + PAPER:
+    for name in PAPER_ROWS:
         assert re.search(rf"`{name}`", readme), f"conf/experiment/README.md does not list {name}"
-
-
-def test_table_rows_are_exactly_the_configs_with_a_report():
-    """No stray row: the experiments reporting to Table I are the rows and their paper_ variants."""
-    table1 = set()
-    for name in sorted(_experiment_files()):
-        if name.startswith("_"):
-            continue
-        cfg = compose_train([f"+experiment={name}"], Path("/nonexistent"))
-        if OmegaConf.select(cfg, "report.table") == "I":
-            table1.add(name)
-    assert table1 == set(ROWS) | set(PAPER)
 
 
 @pytest.mark.parametrize("name", ROWS)
 def test_row_evaluation_mode_and_networks(name, tmp_path):
     """The † rows report and monitor median-scaled metrics; the ‡ rows build no camera network."""
-    cfg = compose_train([f"+experiment={name}"], tmp_path)
-    ms = name in MEDIAN_SCALED
-    assert cfg.task_name == name
-    assert cfg.report.median_scaled is ms
-    assert cfg.report.row and cfg.report.eval_set == "sim"
-    assert cfg.report.order == ROWS.index(name)
-    suffix = "_ms" if ms else ""
-    assert cfg.optimized_metric == f"test/sim/abs_rel{suffix}"
-    assert cfg.callbacks.model_checkpoint.monitor == f"val/sim/abs_rel{suffix}"
-    assert ("sim" in cfg.data.train_sources) is (cfg.loss.depth is True)
-    assert ("real" in cfg.data.train_sources) is (name != "alhashim")
-    model = hydra.utils.instantiate(cfg.model, _convert_="all")
-    assert (not list(model.camera.parameters())) is (name in HALF_SPHERE)
-    assert model.camera_cfg.model == ("half_sphere" if name in HALF_SPHERE else "learned")
-    assert (model.pose_net is None) is (name == "alhashim")
-    blending = name not in {"monodepth2_half_sphere", "monodepth2_half_sphere_sgt", "ablation_wo_blending"}
-    if name != "alhashim":  # no photometric term to blend
-        assert model.source_lenses(0) == ([0, 1] if blending else [0])
-    assert model.loss_cfg.automask is name.startswith("monodepth2")
+    check_row_config(name, compose_train([f"+experiment={name}"], tmp_path))
 
 
-@pytest.mark.parametrize("name", ROWS + PAPER)
+@pytest.mark.parametrize("name", ROWS)
 def test_experiment_runs(name, sim_cache, tmp_path):
-    if name.startswith("paper_"):
-        _check_paper_variant(name, tmp_path)
-        return
-    results = run_train([*FAST, f"+experiment={name}"], tmp_path, sim_cache)
-    trained = {k.split("/", 1)[1] for k in results if k.startswith("train/J_")}
-    assert trained == TERMS[name]
-    cfg = compose_train([f"+experiment={name}"], tmp_path)
-    for key in (cfg.optimized_metric, "test/sim/abs_rel", "test/sim/abs_rel_ms", "test/real/abs_rel"):
-        assert math.isfinite(results[key]), key
-    has_camera_error = any(k.startswith("test/sim/camera/") for k in results)
-    assert has_camera_error is (name not in HALF_SPHERE)
+    check_row_runs(name, tmp_path, sim_cache)
 
 
-def _check_paper_variant(name: str, tmp_path: Path) -> None:
-    paper = compose_train([f"+experiment={name}"], tmp_path)
-    row = compose_train([f"+experiment={name.removeprefix('paper_')}"], tmp_path)
+@pytest.mark.parametrize("name", PAPER_ROWS)
+def test_paper_schedule_changes_the_schedule_only(name, tmp_path):
+    paper = compose_train([f"+experiment={name}", "schedule=paper"], tmp_path)
+    row = compose_train([f"+experiment={name}"], tmp_path)
     for key, value in PAPER_SCHEDULE.items():
         got = OmegaConf.select(paper, key)
         got = OmegaConf.to_container(got) if OmegaConf.is_config(got) else got
         assert got == value, f"{name}: {key} = {got}, expected {value}"
     assert paper.model.lens_size == [128, 128]  # the networks follow the data
-    assert paper.task_name == name
-    # Nothing but the schedule (and the task name) differs from the row.
+    assert paper.task_name == name and row.report.schedule == "cpu"
     a, b = OmegaConf.to_container(paper), OmegaConf.to_container(row)
-    a.pop("task_name"), b.pop("task_name")
     for key in PAPER_SCHEDULE:
         *parents, leaf = key.split(".")
         for d in (a, b):
@@ -146,3 +160,52 @@ def _check_paper_variant(name: str, tmp_path: Path) -> None:
                 d = d[p]
             d.pop(leaf)
     assert a == b
+
+
+NEW_ROW = "zz_test_new_row"
+
+
+@pytest.fixture
+def new_row_file():
+    """A Table I row that exists only for this test: one yaml file with a report block."""
+    path = CONF / "experiment" / f"{NEW_ROW}.yaml"
+    path.write_text(
+        "# @package _global_\n"
+        "defaults:\n  - full\n  - _self_\n"
+        f"task_name: {NEW_ROW}\n"
+        "loss:\n  smooth: false\n"
+        'report:\n  row: "-- wo J_sm (test row)"\n  order: 99\n'
+    )
+    try:
+        yield NEW_ROW
+    finally:
+        path.unlink()
+
+
+def test_a_new_row_is_one_yaml(new_row_file, sim_cache, tmp_path):
+    """Adding the file is all it takes: the experiment tests' row list, the multirun script, the W&B
+    sweep and the collector find it and it runs as a row."""
+    import importlib.util
+
+    assert table_rows("I")[-1] == new_row_file  # what ROWS (the parametrised tests) is built from
+    dry = subprocess.run(
+        ["bash", str(ROOT / "sweeps" / "table1_multirun.sh")],
+        env={"DRY_RUN": "1", "PATH": "/usr/bin:/bin", "PYTHON": __import__("sys").executable},
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert re.search(rf"\+experiment=\S*{new_row_file}", dry.replace("\\,", ",")), dry
+    from depth360.experiments import wandb_sweep
+
+    assert f"- {new_row_file}\n" in wandb_sweep("I")
+    cfg = compose_train([f"+experiment={new_row_file}"], tmp_path)
+    check_row_config(new_row_file, cfg)
+    check_row_runs(new_row_file, tmp_path / "run", sim_cache)
+    spec = importlib.util.spec_from_file_location("collect", ROOT / "sweeps" / "collect.py")
+    collect = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(collect)
+    rows = collect.aggregate(collect.find_runs(tmp_path / "run")[0])
+    assert [(r["experiment"], r["row"], r["table"]) for r in rows] == [
+        (new_row_file, "-- wo J_sm (test row)", "I")
+    ]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -375,7 +376,6 @@ def test_gs_header_rig_of_the_wrong_type(data_root, tmp_path):
         ("trainer.max_steps=abc", "trainer.max_steps: expected int, got 'abc' (str)"),
         ("data.lens_size=64", "data.lens_size: expected a list of int, got 64 (int)"),
         ("data.batch_size_real=abc", "data.batch_size_real: expected int, got 'abc' (str)"),
-        ("model.optim.lr=fast", "model.optim.lr: expected float, got 'fast' (str)"),
     ],
 )
 def test_wrong_types_name_the_key(sim_cache, tmp_path, override, message):
@@ -384,6 +384,28 @@ def test_wrong_types_name_the_key(sim_cache, tmp_path, override, message):
     with pytest.raises(ConfigError) as info:
         run_and_collect(compose_train([*TINY, override], tmp_path, sim_cache))
     assert str(info.value) == message
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            "model.optim.lr=fast",
+            r"'fast' of type 'str' could not be converted to Float\s+full_key: model.optim.lr",
+        ),
+        ("loss.lamda_pose=1", r"Key 'lamda_pose' not in 'LossConfig'\s+full_key: loss.lamda_pose"),
+        ("camera.n_segments=many", r"could not be converted to Integer\s+full_key: camera.n_segments"),
+    ],
+)
+def test_schema_sections_reject_bad_values_at_composition(tmp_path, override, message):
+    """loss, camera and the model's optim / augment / evaluation are structured configs
+    (depth360.schemas): a misspelt key or a value of the wrong type fails when the config is
+    composed, naming the key and the schema."""
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException) as info:
+        compose_train([*TINY, override], tmp_path)
+    assert re.search(message, str(info.value.__cause__)), str(info.value.__cause__)
 
 
 def test_unwritable_output_dir_and_unreadable_ckpt_path(uninterrupted, sim_cache, tmp_path):

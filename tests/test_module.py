@@ -260,3 +260,26 @@ def test_pose_input_scale_resizes_the_pose_nets_view():
     assert T.shape == (2, 4, 4) and torch.isfinite(T).all()
     with pytest.raises(ValueError, match="pose_input_scale"):
         make(pose_input_scale=0.0)
+
+
+def test_pose_warmup_trains_the_pose_net_alone_on_j_pose():
+    """During ``optim.pose_warmup_steps`` the step is J_pose of f_pose alone: no depth is computed
+    (the depth and camera networks get no gradient) and the simulator batch is not used."""
+    # global_step is 0 without a trainer: inside the warm-up; no colour jitter, so a second call matches
+    m = make(optim={"pose_warmup_steps": 1}, augment={"color_prob": 0.0})
+    logged = {}
+    m.log_dict = lambda d, **k: logged.update(d)
+    m.train()
+    batch = {"real": real_batch(), "sim": sim_batch()}
+    batch["real"]["T_ref"][:, :, 2, 3] = 0.2  # a forward motion to learn
+    out = m.training_step(batch, 0)
+    assert set(logged) == {"train/J_pose"}
+    expected = m.pose_warmup_losses(batch["real"])["J_pose"]
+    assert torch.isclose(out["loss"], expected, rtol=1e-5)
+    out["loss"].backward()
+    assert all(p.grad is None for p in m.depth_encoder.parameters())
+    assert all(p.grad is None for p in m.depth_decoder.parameters())
+    assert all(p.grad is None for p in m.camera.parameters())
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in m.pose_net.parameters())
+    with pytest.raises(ValueError, match="pose_warmup_steps"):
+        make(optim={"pose_warmup_steps": 10}, pose_source="reference", loss={"pose": False})

@@ -7,7 +7,6 @@ import importlib.util
 import json
 import math
 import os
-import re
 import statistics
 import subprocess
 import sys
@@ -34,7 +33,13 @@ collect = _load_collect()
 
 # ---------------------------------------------------------------------------------------- configs
 def test_wandb_sweep_names_existing_experiments(tmp_path):
-    sweep = yaml.safe_load((SWEEPS / "table1.yaml").read_text())
+    from depth360.experiments import wandb_sweep
+
+    text = (SWEEPS / "table1.yaml").read_text()
+    assert text == wandb_sweep("I"), (
+        "regenerate: python -m depth360.experiments wandb-sweep I > sweeps/table1.yaml"
+    )
+    sweep = yaml.safe_load(text)
     assert sweep["program"] == "train.py" and (ROOT / sweep["program"]).is_file()
     assert sweep["method"] == "grid"
     assert "${args_no_hyphens}" in sweep["command"]
@@ -53,11 +58,20 @@ def test_wandb_sweep_names_existing_experiments(tmp_path):
         assert cfg.task_name == name and cfg.seed == seeds[-1] and cfg.logger.wandb.offline is False
 
 
-def test_multirun_script_covers_the_table():
-    text = (SWEEPS / "table1_multirun.sh").read_text()
-    (rows,) = re.findall(r'^TABLE1_ROWS="([^"]+)"', text, flags=re.M)
-    assert rows.split() == ROWS
+@pytest.mark.parametrize("schedule", ["cpu", "paper"])
+def test_multirun_script_covers_the_table(schedule, tmp_path):
     assert os.access(SWEEPS / "table1_multirun.sh", os.X_OK)
+    env = {"DRY_RUN": "1", "PATH": os.environ["PATH"], "PYTHON": sys.executable, "SCHEDULE": schedule}
+    out = subprocess.run(
+        ["bash", str(SWEEPS / "table1_multirun.sh"), "trainer=cpu"], env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr
+    args = out.stdout.replace("\\,", ",").replace("\\$", "$").replace("\\{", "{").replace("\\}", "}").split()
+    (experiments,) = [a.split("=", 1)[1] for a in args if a.startswith("+experiment=")]
+    assert experiments.split(",") == ROWS
+    assert f"schedule={schedule}" in args and "trainer=cpu" in args and "-m" in args
+    sweep_dir = next(a for a in args if a.startswith("hydra.sweep.dir="))
+    assert ("table1_paper/" in sweep_dir) is (schedule == "paper")
 
 
 def test_slurm_launcher_follows_the_trainer():

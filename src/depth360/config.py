@@ -153,6 +153,10 @@ class OptimConfig:
     #: Steps during which the camera head is frozen at its initial (mid-range) lens while the depth
     #: and pose networks find their feet (0 = train it from the start, as the paper).
     camera_warmup_steps: int = 0
+    #: Steps at the start during which only the pose net trains, on J_pose alone (no depth is
+    #: computed): from random init it needs a few hundred steps to read ego-motion from the images,
+    #: and until then its poses mislead J_bimg (docs/ladder.md, rung b). 0 = the paper.
+    pose_warmup_steps: int = 0
 
     def make_optimizer(self, parameters: Iterable, camera: Iterable):
         """Adam over ``parameters`` with the camera's in a group of their own (``camera_lr_scale``), and
@@ -224,3 +228,22 @@ def check_model_args(
             f"({float(min_depth)}, {float(max_depth)}), got {init_depth}"
         )
     return size
+
+
+def check_terms(loss: LossConfig, optim: OptimConfig, pose_source: str, n_lenses: int) -> None:
+    """Check that the switched-on terms of J fit the model; a single camera turns blending off
+    (nothing to blend with)."""
+    if loss.blending and n_lenses == 1:
+        loss.blending = False
+    if pose_source == "reference" and loss.pose:
+        raise ValueError(
+            "loss.pose: J_pose trains f_pose, but model.pose_source=reference takes the pose from "
+            "the data; set loss.pose=false (or model.pose_source=net)"
+        )
+    if optim.pose_warmup_steps and not (loss.pose and pose_source == "net"):
+        raise ValueError(
+            "model.optim.pose_warmup_steps: the warm-up trains f_pose on J_pose; it needs loss.pose=true "
+            "and model.pose_source=net"
+        )
+    if optim.pose_warmup_steps < 0 or optim.camera_warmup_steps < 0:
+        raise ValueError("model.optim.{pose,camera}_warmup_steps: expected >= 0")

@@ -37,6 +37,7 @@ from depth360.config import (
     LossConfig,
     OptimConfig,
     check_model_args,
+    check_terms,
     from_mapping,
 )
 from depth360.contracts import EvalSet, RealBatch, SimBatch, TrainBatch
@@ -123,13 +124,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         self.optim_cfg: OptimConfig = from_mapping(OptimConfig, optim, "optim")
         self.augment_cfg: AugmentConfig = from_mapping(AugmentConfig, augment, "augment")
         self.eval_cfg: EvalConfig = from_mapping(EvalConfig, evaluation, "evaluation")
-        if self.loss_cfg.blending and n_lenses == 1:
-            self.loss_cfg.blending = False  # nothing to blend with a single camera
-        if pose_source == "reference" and self.loss_cfg.pose:
-            raise ValueError(
-                "loss.pose: J_pose trains f_pose, but model.pose_source=reference takes the pose from "
-                "the data; set loss.pose=false (or model.pose_source=net)"
-            )
+        check_terms(self.loss_cfg, self.optim_cfg, pose_source, n_lenses)
 
         # Networks (monodepth2's structure; f_cam on the depth encoder's last features).
         self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights)
@@ -212,6 +207,18 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         view = partial(pose_view, front_only=self.pose_input == "front", scale=self.pose_input_scale)
         return ordered_pose(self.pose_net, view(target), view(source), offset)
 
+    def predict_poses(self, target: torch.Tensor, sources: torch.Tensor, offsets: torch.Tensor):
+        """T_AB ``(B, S, 4, 4)`` of a target ``(B, L, 3, h, w)`` and its sources ``(B, S, L, 3, h, w)``."""
+        poses = [self.predict_pose(target, sources[:, s], offsets[:, s]) for s in range(sources.shape[1])]
+        return torch.stack(poses, 1)
+
+    def pose_warmup_losses(self, batch: RealBatch) -> dict[str, torch.Tensor]:
+        """J_pose alone, the pose net on the real pairs (``optim.pose_warmup_steps``): it learns to read
+        ego-motion from the images before its poses drive J_bimg, and no depth is computed."""
+        target_in, sources_in = self.color_aug(batch["target"], batch["sources"])
+        T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
+        return {"J_pose": pose_loss(T_AB.flatten(0, 1), batch["T_ref"].flatten(0, 1))}
+
     # ------------------------------------------------------------------ the warps (eq. trans)
     def lens_transform(self, lens: int) -> torch.Tensor:
         """``(4, 4)``: front lens frame -> frame of ``lens`` (T_fb for the back lens)."""
@@ -268,13 +275,10 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         cameras = self.predict_cameras(
             features[-1], b, batch.get("flipped"), intrinsics=batch.get("intrinsics")
         )
-        n_src, offsets = sources.shape[1], batch.get("source_offsets")
         if self.pose_source == "reference":
             T_AB = batch["T_ref"].to(target.dtype)
         else:
-            T_AB = torch.stack(
-                [self.predict_pose(target_in, sources_in[:, s], offsets[:, s]) for s in range(n_src)], 1
-            )
+            T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
         losses: dict[str, torch.Tensor] = {}
         j_bimg = j_lbl = j_fcl = j_sm = target.new_zeros(())
         extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
@@ -334,7 +338,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             if on:
                 losses[key] = value
         if cfg.pose and "T_ref" in batch and self.pose_source == "net":
-            losses["J_pose"] = sum(pose_loss(T_AB[:, s], batch["T_ref"][:, s]) for s in range(n_src)) / n_src
+            losses["J_pose"] = pose_loss(T_AB.flatten(0, 1), batch["T_ref"].flatten(0, 1))
         extras["T_AB"] = T_AB
         return losses, extras
 
@@ -390,10 +394,13 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         cfg = self.loss_cfg
         losses: dict[str, torch.Tensor] = {}
         extras: dict[str, Any] = {}
-        if "real" in batch and (cfg.image or cfg.fcl or cfg.lbl or cfg.pose or cfg.smooth):
+        warmup = self.global_step < self.optim_cfg.pose_warmup_steps  # f_pose alone on J_pose first
+        if "real" in batch and warmup:
+            losses.update(self.pose_warmup_losses(batch["real"]))
+        elif "real" in batch and (cfg.image or cfg.fcl or cfg.lbl or cfg.pose or cfg.smooth):
             real, extras = self.real_losses(batch["real"])
             losses.update(real)
-        if "sim" in batch and cfg.depth:
+        if "sim" in batch and cfg.depth and not warmup:
             losses.update(self.sim_losses(batch["sim"]))
         total = self.objective(losses)
         bs = next(iter(batch.values()))["mask"].shape[0]
@@ -434,14 +441,3 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
     def on_train_end(self) -> None:
         if self._skipped:
             print(f"[depth360] skipped {self._skipped} bad samples during training (on_error=skip)")
-
-
-__all__ = [
-    "AugmentConfig",
-    "CameraConfig",
-    "Depth360Module",
-    "EvalConfig",
-    "LossConfig",
-    "OptimConfig",
-    "validate_batch",
-]

@@ -8,6 +8,8 @@ defaults:
   - trainer: default
   - logger: default
   - callbacks: default
+  # The training schedule (steps, image size, batches): cpu (the default) or paper.
+  - schedule: cpu
   - paths: default
   - hydra: default
   - _self_

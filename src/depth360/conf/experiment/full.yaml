@@ -2,7 +2,7 @@
 # Table I "Our method (full)": the default configuration (learned axisymmetric camera, every term of J,
 # blending, real sequences + simulator pairs). Evaluated without median scaling: J_depth teaches the
 # scale. Every other Table I row includes this file and overrides only what differs.
-#   python train.py +experiment=full            (CPU-sized schedule; paper_full: the paper's)
+#   python train.py +experiment=full            (CPU-sized schedule; add schedule=paper for the paper's)
 task_name: full
 optimized_metric: test/sim/abs_rel
 report:

@@ -1,3 +1,8 @@
+defaults:
+  - /schema/optim@optim
+  - /schema/augment@augment
+  - /schema/evaluation@evaluation
+  - _self_
 _target_: depth360.module.Depth360Module
 lens_size: ${data.lens_size}
 n_lenses: 2
@@ -23,26 +28,8 @@ pose_source: net
 rig: null
 camera: ${camera}
 loss: ${loss}
-optim:
-  lr: 1.0e-4
-  weight_decay: 0.0
-  step_size: null
-  gamma: 0.1
-  camera_lr_scale: 1.0
-  camera_warmup_steps: 0
-augment:
-  color_prob: 0.5
-  brightness: 0.2
-  contrast: 0.2
-  saturation: 0.2
-  hue: 0.1
+# optim, augment and evaluation start from depth360.config's OptimConfig, AugmentConfig and
+# EvalConfig (their keys and defaults); only what differs is set here.
 evaluation:
-  min_depth: 1.0e-3
   max_depth: ${model.max_depth}
-  median_scaling: [false, true]
-  camera_error_size: 256
-  # The z80 view: Z-depth of rays within this angle of the axis (range is the headline).
-  z_max_angle_deg: 80.0
-  # Oracle (GT through the network's clamps and the true lens) and constant rows in every test table.
-  reference_rows: true
 log_images_every_n_steps: 0

@@ -5,7 +5,7 @@
 # SLURMEnvironment reads the ranks from it (no process spawning), so tasks_per_node and nodes
 # follow the trainer:
 #   python train.py -m hydra/launcher=slurm trainer=ddp trainer.accelerator=gpu trainer.devices=4 \
-#     trainer.num_nodes=2 +experiment=paper_full
+#     trainer.num_nodes=2 +experiment=full schedule=paper
 # Site settings (partition, account, qos, constraint, setup lines such as `module load ...`) go on
 # the command line or in a copy of this file. CPU-only jobs: hydra.launcher.gpus_per_node=0.
 defaults:
