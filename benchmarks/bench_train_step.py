@@ -7,6 +7,8 @@ Settings (``--setting``):
   step spent in the camera model, measured by replaying the step's camera calls alone.
 * ``monodepth2``: monodepth2's KITTI step on this module. 640 x 192, batch 12, one pinhole camera,
   frames 0 / -1 / +1, pose network, auto-masking, smoothness, 4 scales.
+* ``default``: the step of ``make train`` (the default job): the ``full`` step at 64 x 64 per lens,
+  4 real + 4 simulator samples.
 * ``ladder``: the self-supervision ladder's rung-b step (docs/ladder.md): 128 x 128 per lens, batch
   4, two sources, known lens, pose network, auto-masking, J_pose.
 
@@ -14,8 +16,12 @@ Each measurement runs in its own process, so its peak resident memory (``ru_maxr
 ``--compare <git-ref>`` runs the same measurement (this script, that commit's ``src/``, from a
 temporary git worktree) in the same run and prints both and the ratios:
 
-    python benchmarks/bench_train_step.py [--setting full|monodepth2|ladder] [--compare main]
-        [--repeats 3] [--threads N] [--device cpu]
+    python benchmarks/bench_train_step.py [--setting full|monodepth2|ladder|default] [--compare main]
+        [--compare-set loss.checkpoint=true] [--set loss.KEY=VALUE] [--repeats 3] [--threads N]
+        [--device cpu]
+
+``--compare-set`` measures this tree a second time with other loss settings (e.g. activation
+checkpointing), in the same run.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ SETTINGS = {
     "full": {"size": (128, 128), "real": 12, "sim": 12, "lenses": 2, "sources": 1},
     "monodepth2": {"size": (192, 640), "real": 12, "sim": 0, "lenses": 1, "sources": 2},
     "ladder": {"size": (128, 128), "real": 4, "sim": 0, "lenses": 2, "sources": 2},
+    "default": {"size": (64, 64), "real": 4, "sim": 4, "lenses": 2, "sources": 1},
 }
 
 
@@ -71,17 +78,19 @@ def synthetic_batch(b_real: int, b_sim: int, size, device: str, n_lenses: int = 
     return batch
 
 
-def make_module(setting: str, device: str):
-    """The module of a setting, built only from constructor arguments every version accepts."""
+def make_module(setting: str, device: str, loss_overrides: dict | None = None):
+    """The module of a setting, built only from constructor arguments every version accepts (plus
+    ``loss_overrides``, ``--set loss.<key>=<value>``, for this tree's variants)."""
     from depth360.module import Depth360Module
 
     s = SETTINGS[setting]
+    extra = dict(loss_overrides or {})
     if setting == "monodepth2":
         module = Depth360Module(
             lens_size=s["size"],
             n_lenses=1,
             camera={"model": "pinhole", "pinhole": (0.58, 1.92, 0.5, 0.5)},
-            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": False},
+            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": False, **extra},
         )
     elif setting == "ladder":
         known = {
@@ -96,10 +105,10 @@ def make_module(setting: str, device: str):
         module = Depth360Module(
             lens_size=s["size"],
             camera={"model": "known", "known": {"front": known, "back": known}},
-            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": True},
+            loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": True, **extra},
         )
     else:
-        module = Depth360Module(lens_size=s["size"])
+        module = Depth360Module(lens_size=s["size"], **({"loss": extra} if extra else {}))
     return module.to(device)
 
 
@@ -136,15 +145,21 @@ def camera_replay(module, b_real: int, size: int, device: str):
     return run
 
 
-def measure(setting: str, repeats: int, device: str) -> dict:
+def measure(setting: str, repeats: int, device: str, loss_overrides: dict | None = None) -> dict:
     """One process's measurement: seconds per step (median), peak tensor memory of a step."""
     import torch
 
     from depth360.utils.profiling import peak_memory_bytes, time_call
 
+    try:  # what this version's train.py does before its first step (versions without it: nothing)
+        from depth360.utils.memory import reuse_freed_memory
+    except ImportError:
+        reuse_freed_memory = None
+    if reuse_freed_memory is not None and os.environ.get("DEPTH360_BENCH_REUSE_MEMORY", "1") == "1":
+        reuse_freed_memory()
     torch.manual_seed(0)
     s = SETTINGS[setting]
-    module = make_module(setting, device)
+    module = make_module(setting, device, loss_overrides)
     module.log = lambda *a, **k: None  # no trainer attached
     module.log_dict = lambda *a, **k: None
     module.train()
@@ -170,7 +185,20 @@ def measure(setting: str, repeats: int, device: str) -> dict:
     return out
 
 
-def run_child(src: Path, args: argparse.Namespace) -> dict:
+def parse_sets(items: list[str]) -> dict:
+    """``loss.<key>=<yaml value>`` items -> ``{key: value}`` (only the loss section is settable)."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.startswith("loss."):
+            raise SystemExit(f"--set / --compare-set: expected loss.<key>=<value>, got {item!r}")
+        out[key.removeprefix("loss.")] = yaml.safe_load(value)
+    return out
+
+
+def run_child(src: Path, args: argparse.Namespace, sets: list[str] = ()) -> dict:
     """:func:`measure` in a fresh process importing ``depth360`` from ``src``; it reports its own peak
     resident memory (``self_rss``), so each version's figure excludes the others'."""
     env = dict(os.environ, PYTHONPATH=str(src))
@@ -178,6 +206,8 @@ def run_child(src: Path, args: argparse.Namespace) -> dict:
         env["OMP_NUM_THREADS"] = str(args.threads)
     cmd = [sys.executable, __file__, "--worker", "--setting", args.setting, "--repeats", str(args.repeats)]
     cmd += ["--device", args.device]
+    for item in sets:
+        cmd += ["--set", item]
     proc = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True, cwd=src.parent)
     if proc.returncode:
         raise RuntimeError(f"benchmark child for {src} failed with exit code {proc.returncode}")
@@ -191,16 +221,29 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=0, help="OMP threads per measurement (0: default)")
     parser.add_argument("--compare", metavar="GIT_REF", help="also measure this commit, in the same run")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="loss.KEY=VALUE", help="a loss setting of this tree"
+    )
+    parser.add_argument(
+        "--compare-set",
+        action="append",
+        default=[],
+        metavar="loss.KEY=VALUE",
+        help="also measure this tree with these loss settings, in the same run (e.g. loss.checkpoint=true)",
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         import resource
 
-        result = measure(args.setting, args.repeats, args.device)
+        result = measure(args.setting, args.repeats, args.device, parse_sets(args.set))
         result["self_rss"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
         print(json.dumps(result))
         return
-    versions = [("this tree", REPO / "src")]
+    parse_sets(args.set + args.compare_set)  # fail early on a malformed item
+    versions = [("this tree", REPO / "src", args.set)]
+    if args.compare_set:
+        versions.append((" ".join(args.compare_set), REPO / "src", args.set + args.compare_set))
     tmp = None
     if args.compare:
         tmp = tempfile.mkdtemp(prefix="depth360_bench_")
@@ -210,9 +253,9 @@ def main() -> None:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        versions.append((args.compare, Path(tmp) / "src"))
+        versions.append((args.compare, Path(tmp) / "src", []))
     try:
-        results = [(name, run_child(src, args)) for name, src in versions]
+        results = [(name, run_child(src, args, sets)) for name, src, sets in versions]
     finally:
         if tmp:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", tmp], check=False)
@@ -223,20 +266,20 @@ def main() -> None:
         f"(+{s['sources']} source frames) + {s['sim']} sim, device {args.device}, "
         f"threads {results[0][1]['threads']}"
     )
-    print(f"  {'version':<12} {'s/step':>8} {'peak RSS GiB':>13} {'peak tensors GiB':>17}")
+    width = max(12, *(len(name) for name, _ in results))
+    print(f"  {'version':<{width}} {'s/step':>8} {'peak RSS GiB':>13} {'peak tensors GiB':>17}")
     for name, r in results:
-        print(
-            f"  {name:<12} {r['seconds']:8.2f} {r['self_rss'] / 2**30:13.2f} {r['peak_tensor'] / 2**30:17.2f}"
-        )
+        rss, peak = r["self_rss"] / 2**30, r["peak_tensor"] / 2**30
+        print(f"  {name:<{width}} {r['seconds']:8.2f} {rss:13.2f} {peak:17.2f}")
         if "camera_seconds" in r:
             share = 100 * r["camera_seconds"] / r["seconds"]
             print(
                 f"  {'':<12} camera model (replay): {r['camera_seconds']:.2f} s = {share:.1f} % of the step"
             )
-    if len(results) == 2:
-        (_, new), (ref, old) = results
+    (_, new), *others = results
+    for ref, old in others:  # each other measurement against this tree's
         print(
-            f"  speed-up vs {ref}: {old['seconds'] / new['seconds']:.2f}x; peak RSS ratio "
+            f"  this tree vs {ref}: speed-up {old['seconds'] / new['seconds']:.2f}x; peak RSS ratio "
             f"{new['self_rss'] / old['self_rss']:.2f}; "
             f"peak tensor ratio {new['peak_tensor'] / old['peak_tensor']:.2f}"
         )

@@ -7,6 +7,25 @@ import torch
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
 os.environ.setdefault("KINETO_LOG_LEVEL", "5")
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # One core per pytest-xdist worker: more torch threads than cores would oversubscribe them, and
+    # spinning OpenMP threads that lose their core make a step many times slower. Subprocesses
+    # (the CLI tests) inherit the setting.
+    os.environ["OMP_NUM_THREADS"] = "1"
+    torch.set_num_threads(1)
+
+
+#: Test files that share a pytest-xdist worker: test_experiments adds a temporary experiment file
+#: for a moment, which the sweep tests would otherwise see in the middle of their own checks.
+_SHARED_WORKER = {"test_sweeps": "test_experiments"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``make test``: ``-n 2 --dist loadgroup``) every test file runs on one worker,
+    in order, so its module-scoped fixtures (trained checkpoints, generated data) are built once."""
+    for item in items:
+        name = item.module.__name__.rsplit(".", 1)[-1]
+        item.add_marker(pytest.mark.xdist_group(_SHARED_WORKER.get(name, name)))
 
 
 @pytest.fixture(autouse=True)

@@ -118,10 +118,11 @@ def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
     assert corr > 0.5
 
 
-#: Each rung: what it trains and whether it is evaluated median-scaled.
+#: Each rung: what its first step trains and whether it is evaluated median-scaled. Rung b starts
+#: with f_pose alone on J_pose (model.optim.pose_warmup_steps); c and c' train every term at once.
 RUNGS = {
     "selfsup_oracle_pose": ({"J_bimg", "J_sm"}, True),
-    "selfsup_learned_pose": ({"J_bimg", "J_sm", "J_pose"}, False),
+    "selfsup_learned_pose": ({"J_pose"}, False),
     "selfsup_real_domain": ({"J_bimg", "J_sm", "J_pose", "J_fcl", "J_lbl"}, False),
     "selfsup_real_domain_wo_jfloor": ({"J_bimg", "J_sm", "J_pose"}, False),
 }
@@ -136,6 +137,8 @@ def test_rung_runs_by_name(name, sim_cache, tmp_path):
     assert cfg.report.table == "ladder" and cfg.report.median_scaled is ms
     assert cfg.data.lens_size == [128, 128] and cfg.data.n_g == 5 and cfg.loss.automask
     assert cfg.camera.model == "known" and "sim" not in cfg.data.train_sources  # no simulator GT
+    warmup = cfg.model.optim.pose_warmup_steps
+    assert (warmup > 0) is (name == "selfsup_learned_pose") and warmup < cfg.trainer.max_steps
     overrides = [
         f"+experiment={name}",
         *TINY_SEQUENCES,

@@ -283,3 +283,23 @@ def test_pose_warmup_trains_the_pose_net_alone_on_j_pose():
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in m.pose_net.parameters())
     with pytest.raises(ValueError, match="pose_warmup_steps"):
         make(optim={"pose_warmup_steps": 10}, pose_source="reference", loss={"pose": False})
+
+
+@pytest.mark.parametrize("image_scales", ["upsample", "pyramid"])
+def test_checkpointed_j_bimg_has_the_same_loss_and_gradients(image_scales):
+    """loss.checkpoint recomputes each scale's warps and errors in backward: J and every gradient
+    equal the straightforward step's (learned camera, blending, auto-masking, two sources)."""
+    batch = real_batch(n_src=2)
+    grads, totals = [], []
+    for checkpoint in (False, True):
+        loss = {"checkpoint": checkpoint, "image_scales": image_scales, "automask": True, "depth": False}
+        m = make(loss=loss, augment={"color_prob": 0.0})
+        m.train()
+        out = m.training_step({"real": batch}, 0)
+        out["loss"].backward()
+        totals.append(out["loss"].detach())
+        grads.append({k: p.grad.clone() for k, p in m.named_parameters() if p.grad is not None})
+    torch.testing.assert_close(totals[1], totals[0], rtol=1e-6, atol=0)
+    assert grads[0].keys() == grads[1].keys() and any(k.startswith("camera") for k in grads[0])
+    for k in grads[0]:
+        torch.testing.assert_close(grads[1][k], grads[0][k], rtol=1e-4, atol=1e-9, msg=k)

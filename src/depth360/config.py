@@ -89,6 +89,10 @@ class LossConfig:
     #: SfMLearner: scale s warps images area-downsampled by 2^s, so a depth error moves a pixel 2^s
     #: times less there and the coarse scales' gradients reach further; about 3x cheaper).
     image_scales: str = "upsample"
+    #: Recompute each scale's reconstructions and photometric errors in the backward pass instead of
+    #: keeping them (activation checkpointing, losses.checkpointed_image_loss): the same values and
+    #: gradients, a lower peak memory for some more time per step (docs/performance.md).
+    checkpoint: bool = False
     #: Let J_lbl's gradient reach the camera (the paper: J_lbl is a function of the point cloud, so of
     #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
     #: lens closer to the truth and cost depth accuracy (README, "Design decisions").

@@ -237,12 +237,17 @@ class Depth360Deploy(nn.Module):
         b = image.shape[0]
         lenses = image.unflatten(-1, (n, w)).permute(0, 3, 1, 2, 4)  # (B, L, 3, h, w)
         flat = lenses.flatten(0, 1)
-        features = self.depth_encoder(flat)
-        disp = self.depth_decoder(features)[0]
-        depth = disp_to_depth(disp, m.min_depth, m.max_depth)[1].view(b, n, h, w)
         features_flip = None
         if self.camera.uses_features and self.flip_average:
-            features_flip = self.depth_encoder(torch.flip(flat, dims=[-1]))[-1]
+            # One encoder call over the images and their mirror images (batch-norm is in eval mode, so
+            # each image's features are its own): better use of the cores than two calls.
+            both = self.depth_encoder(torch.cat([flat, torch.flip(flat, dims=[-1])]))
+            features = [f[: b * n] for f in both]
+            features_flip = both[-1][b * n :]
+        else:
+            features = self.depth_encoder(flat)
+        disp = self.depth_decoder(features)[0]
+        depth = disp_to_depth(disp, m.min_depth, m.max_depth)[1].view(b, n, h, w)
         cameras = self.camera(features[-1], b, None, features_flip)
         if isinstance(cameras[0], AxisymmetricCamera):
             cameras = [c.with_lookup(self.lookup) for c in cameras]  # type: ignore[union-attr]

@@ -45,6 +45,7 @@ from depth360.evaluation import EvaluationHooks
 from depth360.geometry import CameraRig, footprint_depth, footprint_disc
 from depth360.losses import (
     alhashim_depth_loss,
+    checkpointed_image_loss,
     footprint_consistency_loss,
     identity_entries,
     image_loss,
@@ -310,7 +311,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
                 else:
                     level = (points, target, sources, mask, in_view, identity)
                 p, tg, src, m, sc, ident = level
-                bimg = image_loss(p, cameras, T_AB, src, tg, m, sc, identity=ident, **self._image_args())
+                j_scale = checkpointed_image_loss if cfg.checkpoint else image_loss
+                bimg = j_scale(p, cameras, T_AB, src, tg, m, sc, identity=ident, **self._image_args())
                 for loss_a in bimg.per_lens:
                     j_bimg = j_bimg + loss_a / n_scales
                 if scale == 0:

@@ -27,6 +27,7 @@ from depth360.evaluation import run_test
 from depth360.geometry import CameraRig
 from depth360.metrics import format_table
 from depth360.results import write_results
+from depth360.utils.memory import reuse_freed_memory
 
 log = logging.getLogger(__name__)
 
@@ -158,6 +159,8 @@ def run_and_collect(cfg: DictConfig) -> dict[str, float]:
     check_types(cfg)
     check_output_dir(cfg.paths.output_dir)
     check_ckpt_path(cfg.get("ckpt_path"))
+    if cfg.get("reuse_freed_memory", True):
+        reuse_freed_memory()  # before the first step's tensors: no page faults on every step
     L.seed_everything(cfg.seed, workers=True)
     datamodule = hydra.utils.instantiate(cfg.data, _convert_="all")
     model = hydra.utils.instantiate(cfg.model, _convert_="all")

@@ -23,6 +23,10 @@ ckpt_path: null
 # model.rig set and different from the data's dataset.yaml rig: "error" (stop, naming both) or
 # "warn" (log both, use model.rig for the model and the data's velocity poses).
 rig_mismatch: error
+# Keep freed tensor memory in the process (glibc malloc without mmap or trimming): each step reuses the
+# previous step's pages instead of page-faulting and zero-filling them again (depth360.utils.memory;
+# 1.4-2x faster steps at large batches on CPU, docs/performance.md). false: the C library's defaults.
+reuse_freed_memory: true
 # Run the test sets after training and print the metric table.
 test: true
 # Which weights the test uses: "best" (validation monitor) or "last".

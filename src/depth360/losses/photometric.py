@@ -365,3 +365,33 @@ def image_loss(
         per_lens.append(loss_a)
         choices.append(choice)
     return ImageLoss(per_lens, recon, valid, choices)
+
+
+def checkpointed_image_loss(
+    points: Sequence[torch.Tensor],
+    cameras: Sequence,
+    T_AB: torch.Tensor,
+    sources: torch.Tensor,
+    target: torch.Tensor,
+    mask: torch.Tensor,
+    scored: Sequence[torch.Tensor],
+    **kwargs,
+) -> ImageLoss:
+    """:func:`image_loss` under activation checkpointing (``loss.checkpoint``): the same values and
+    gradients, but the scale's reconstructions, SSIM maps and error stacks are recomputed in the
+    backward pass instead of being kept, so only one scale's worth of them is ever alive (the
+    multi-scale J_bimg otherwise keeps all of them until backward). The auto-masking entries must be
+    passed precomputed (``identity``): their tie-breaking noise is drawn once, outside.
+    """
+    from torch.utils.checkpoint import checkpoint
+
+    if kwargs.get("automask") and kwargs.get("identity") is None:
+        raise ValueError("checkpointed_image_loss: pass the auto-masking entries as identity=")
+    n = len(points)
+
+    def run(*tensors: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        out = image_loss(list(tensors[:n]), cameras, tensors[n], sources, target, mask, scored, **kwargs)
+        return (*out.per_lens, out.recon, out.valid, *out.choices)
+
+    flat = checkpoint(run, *points, T_AB, use_reentrant=False)
+    return ImageLoss(list(flat[:n]), flat[n], flat[n + 1], list(flat[n + 2 :]))

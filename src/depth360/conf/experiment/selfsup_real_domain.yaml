@@ -12,6 +12,12 @@ data:
 loss:
   fcl: true
   lbl: true
+# The schedule these rungs were measured with (docs/ladder.md): rung b's before its pose warm-up.
+model:
+  optim:
+    pose_warmup_steps: 0
+trainer:
+  max_steps: 1000
 report:
   row: "c: rung b on the real domain + J_fcl + J_lbl"
   order: 2

@@ -1,0 +1,82 @@
+"""Does the pose network learn ego-motion from J_pose alone? (docs/ladder.md, rung b)
+
+    python scripts/pose_probe.py [--steps 800] [--lr 5e-4] [--output-scale 0.01] [--gap-scaled]
+        [--batch 4] [--cache-dir data_cache]
+
+Trains a fresh f_pose on J_pose (the velocity-integrated relative poses of the `ladder` preset's clean
+training sequences, one source on each side of each target within +-5 frames, the 360 view at half
+resolution as rung b) and prints, every 25 steps, the window's mean J_pose beside the zero-motion
+level (J_pose of the identity pose on the same samples). ``--gap-scaled`` multiplies the predicted
+motion by the frame gap (a per-frame velocity); ``--output-scale`` replaces monodepth2's 0.01.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import torch
+from torch.utils.data import DataLoader
+
+from depth360.data import GSSequenceDataset
+from depth360.geometry.transforms import invert_transform, pose_from_axis_angle
+from depth360.losses.pose import pose_loss
+from depth360.nets import pose as pose_nets
+from depth360.sim import ensure_builtin
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=800)
+    ap.add_argument("--batch", type=int, default=4)
+    ap.add_argument("--lr", type=float, default=5e-4)
+    ap.add_argument("--output-scale", type=float, default=None)
+    ap.add_argument("--gap-scaled", action="store_true")
+    ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
+    args = ap.parse_args()
+    torch.manual_seed(0)
+    if args.output_scale is not None:
+        pose_nets._POSE_SCALE = args.output_scale
+    root = ensure_builtin("ladder", cache_dir=args.cache_dir).gs_sim_root
+    data = GSSequenceDataset(root, "train", (128, 128), mode="train", n_g=5, m_r=1, source_frames="both")
+    loader = DataLoader(data, batch_size=args.batch, shuffle=True, drop_last=True)
+    net = pose_nets.PoseNet(18)
+    opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    batches, window, start = iter(loader), [], time.time()
+    for step in range(1, args.steps + 1):
+        try:
+            batch = next(batches)
+        except StopIteration:
+            batches = iter(loader)
+            batch = next(batches)
+        target, sources = batch["target"], batch["sources"]
+        loss = zero = 0.0
+        for s in range(sources.shape[1]):
+            offset = batch["source_offsets"][:, s]
+            view_t = pose_nets.pose_view(target, scale=0.5)
+            view_s = pose_nets.pose_view(sources[:, s], scale=0.5)
+            if args.gap_scaled:
+                before = (offset < 0).view(-1, 1, 1, 1)
+                first, second = torch.where(before, view_s, view_t), torch.where(before, view_t, view_s)
+                axis_angle, translation = net(first, second)
+                gap = offset.abs().to(axis_angle.dtype).view(-1, 1)
+                T = pose_from_axis_angle(axis_angle * gap, translation * gap)
+                T = torch.where(before.view(-1, 1, 1), invert_transform(T), T)
+            else:
+                T = pose_nets.ordered_pose(net, view_t, view_s, offset)
+            loss = loss + pose_loss(T, batch["T_ref"][:, s]) / sources.shape[1]
+            zero = zero + pose_loss(torch.eye(4).expand_as(T), batch["T_ref"][:, s]) / sources.shape[1]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        window.append((float(loss), float(zero)))
+        if step % 25 == 0:
+            j, z = (sum(v) / len(window) for v in zip(*window))
+            took = time.time() - start
+            print(f"step {step}: J_pose {j:.4f}  zero-motion {z:.4f}  ({took:.0f} s)", flush=True)
+            window = []
+
+
+if __name__ == "__main__":
+    main()
