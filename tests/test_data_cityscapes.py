@@ -9,7 +9,7 @@ from helpers_kitti import CITY_K, CITY_SIZE, write_cityscapes
 from depth360.cameras import pixels_to_normalised_K
 from depth360.data.cityscapes import CityscapesDataModule, cityscapes_samples
 from depth360.data.io import DataError
-from depth360.data.pinhole import ImageFit
+from depth360.data.single_camera import ImageFit
 
 LENS = (64, 128)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from helpers_kitti import write_folder_dataset
 
-from depth360.data.folder import FolderDataModule, folder_samples, natural_key
-from depth360.data.io import DataError
+from depth360.data.folder import FolderDataModule, folder_samples
+from depth360.data.io import DataError, natural_key
 
 LENS = (64, 128)
 

@@ -22,17 +22,12 @@ from torch import nn
 
 from depth360 import CONF_DIR
 from depth360.cameras import AxisymmetricCamera, PinholeCamera
-from depth360.data.io import DataError
+from depth360.data.io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, DataError
 from depth360.data.transforms import lens_stack, resize_image, split_lenses, to_chw
 from depth360.module import Depth360Module
 from depth360.nets import disp_to_depth
 
 log = logging.getLogger(__name__)
-
-#: Image file suffixes the tools read.
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
-#: Video file suffixes the prediction tool reads (anything OpenCV's FFmpeg backend decodes).
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
 
 
 # ---------------------------------------------------------------------------------------- checkpoints

@@ -34,7 +34,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +49,7 @@ from tqdm import tqdm
 from depth360.cameras import AxisymmetricCamera, CameraModel, PinholeCamera, pixel_grid, to_opencv_fisheye
 from depth360.cameras.lenses import normalised_to_pixel_K
 from depth360.config import LENS_NAMES
-from depth360.data.io import DataError, read_image, read_mask
+from depth360.data.io import DataError, natural_key, read_image, read_mask
 from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.inference import (
     CONF_DIR,
@@ -77,10 +76,6 @@ class Frame:
     name: str
     image: np.ndarray | None  # (H, W, 3) float32 RGB in [0, 1]; None: unreadable
     error: str | None = None
-
-
-def natural_key(name: str) -> list:
-    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
 
 
 def input_kind(path: Path) -> str:

@@ -25,7 +25,7 @@ from torch.utils.data import Dataset
 from depth360.cameras import pixels_to_normalised_K
 from depth360.data.calib import read_cityscapes_camera
 from depth360.data.io import DataError
-from depth360.data.pinhole import SequenceSample, SingleCameraDataModule, SingleCameraSequenceDataset
+from depth360.data.single_camera import SequenceSample, SingleCameraDataModule, SingleCameraSequenceDataset
 
 FRAME_RE = re.compile(r"^(?P<city>.+)_(?P<seq>\d{6})_(?P<frame>\d{6})_leftImg8bit\.png$")
 CAMERA_RE = re.compile(r"^(?P<city>.+)_(?P<seq>\d{6})_(?P<frame>\d{6})_camera\.json$")

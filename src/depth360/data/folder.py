@@ -15,24 +15,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
 from torch.utils.data import Dataset
 
-from depth360.data.io import DataError
-from depth360.data.pinhole import SequenceSample, SingleCameraDataModule, SingleCameraSequenceDataset
+from depth360.data.io import FRAME_SUFFIXES, VIDEO_SUFFIXES, DataError, natural_key
+from depth360.data.single_camera import SequenceSample, SingleCameraDataModule, SingleCameraSequenceDataset
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
 MARKER = "frames.json"
-
-
-def natural_key(name: str) -> list:
-    """Sort key: ``frame2`` before ``frame10``."""
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
 
 
 def list_sequences(root: Path) -> dict[str, Path]:
@@ -46,7 +38,7 @@ def list_sequences(root: Path) -> dict[str, Path]:
     for path in sorted(root.iterdir()):
         if path.name.startswith(".") or path.name == "splits":
             continue
-        if path.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in path.iterdir()):
+        if path.is_dir() and any(p.suffix.lower() in FRAME_SUFFIXES for p in path.iterdir()):
             out[path.name] = path
         elif path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES:
             if path.stem in out:
@@ -130,7 +122,7 @@ def folder_samples(
                 raise ValueError(f"cache_dir: needed to decode the video {src}")
             src = extract_video(src, Path(cache_dir), cover_size)
         frames = sorted(
-            (p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+            (p for p in src.iterdir() if p.suffix.lower() in FRAME_SUFFIXES),
             key=lambda p: natural_key(p.name),
         )
         if len(frames) < 2 * frame_step + 1:

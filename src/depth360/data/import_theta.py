@@ -35,15 +35,19 @@ import numpy as np
 import yaml
 
 from depth360 import CONF_DIR as PACKAGE_CONF_DIR
-from depth360.data.folder import natural_key
-from depth360.data.io import DataError, read_dataset_header, read_mask
+from depth360.data.io import (
+    FRAME_SUFFIXES,
+    VIDEO_SUFFIXES,
+    DataError,
+    natural_key,
+    read_dataset_header,
+    read_mask,
+)
 from depth360.data.transforms import resize_mask
 
 log = logging.getLogger(__name__)
 
 CONF_DIR = PACKAGE_CONF_DIR / "import_theta"
-VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm")
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 # ----------------------------------------------------------------------------------- config
@@ -178,11 +182,11 @@ def iter_frames(cfg: ThetaImportConfig) -> tuple[int | None, Iterator[tuple[int,
     src = Path(cfg.input)
     if src.is_dir():
         files = sorted(
-            (p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES),
+            (p for p in src.iterdir() if p.suffix.lower() in FRAME_SUFFIXES),
             key=lambda p: natural_key(p.name),
         )
         if not files:
-            raise DataError(f"{src}: no {'/'.join(IMAGE_SUFFIXES)} frames")
+            raise DataError(f"{src}: no {'/'.join(FRAME_SUFFIXES)} frames")
         times = _folder_times(cfg, len(files))
 
         def images() -> Iterator[tuple[int, float, np.ndarray, str]]:

@@ -10,6 +10,7 @@ import csv
 import json
 import logging
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,20 @@ log = logging.getLogger(__name__)
 
 #: Consecutive bad samples after which skip mode gives up (the data is broken, not a few files).
 MAX_CONSECUTIVE_SKIPS = 100
+
+
+#: Frame files of the training datasets and the importers: the formats whose integrity the setup
+#: checks understand (PNG's IEND chunk, JPEG's end-of-image marker).
+FRAME_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: Image files the prediction tool reads (anything OpenCV decodes).
+IMAGE_SUFFIXES = (*FRAME_SUFFIXES, ".bmp", ".tif", ".tiff", ".webp")
+#: Video files the tools read (anything OpenCV's FFmpeg backend decodes).
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg")
+
+
+def natural_key(name: str) -> list:
+    """Sort key of file names: ``frame2`` before ``frame10``, case-insensitive."""
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", name)]
 
 
 class DataError(ValueError):

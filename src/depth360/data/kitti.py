@@ -32,7 +32,7 @@ from torch.utils.data import Dataset
 from depth360.cameras import pixels_to_normalised_K
 from depth360.data.calib import KittiRawCalib, generate_depth_map, read_kitti_raw_calib
 from depth360.data.io import DataError
-from depth360.data.pinhole import (
+from depth360.data.single_camera import (
     EvalSet,
     ImageFit,
     Intrinsics,

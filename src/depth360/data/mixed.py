@@ -20,7 +20,7 @@ from depth360.data.cityscapes import cityscapes_samples
 from depth360.data.folder import folder_samples
 from depth360.data.io import DataError, list_frames, read_dataset_header, read_mask, read_split
 from depth360.data.kitti import KittiDataModule, kitti_train_dataset, read_split_file, split_file
-from depth360.data.pinhole import SequenceSample, SingleCameraSequenceDataset
+from depth360.data.single_camera import SequenceSample, SingleCameraSequenceDataset
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ class MixedDataModule(KittiDataModule):
         gs_root: a GS-style dataset whose front lens joins; ``gs`` options (split, frame_step).
         cache_dir: where the folder datasets' videos are decoded.
         kitti_fit, other_fit: ``squash`` / ``cover`` for KITTI and for the other sources.
-        **common: see :class:`depth360.data.pinhole.SingleCameraDataModule`.
+        **common: see :class:`depth360.data.single_camera.SingleCameraDataModule`.
     """
 
     def __init__(

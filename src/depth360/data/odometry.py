@@ -32,7 +32,7 @@ from depth360.cameras import pixels_to_normalised_K
 from depth360.data.calib import OdometryCalib, read_odometry_calib, read_odometry_poses
 from depth360.data.io import DataError
 from depth360.data.kitti import MONODEPTH2_K, SIDES, SplitEntry, read_split_file, split_file
-from depth360.data.pinhole import (
+from depth360.data.single_camera import (
     EvalSet,
     ImageFit,
     Intrinsics,
