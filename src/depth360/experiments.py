@@ -16,9 +16,6 @@ from typing import Any
 
 from depth360 import CONF_DIR
 
-#: Overrides that let every experiment compose without data on disk (the KITTI rows need a root).
-_COMPOSE_OVERRIDES = ["paths.output_dir=.", "paths.cache_dir=."]
-
 
 def experiment_names(conf_dir: Path = CONF_DIR) -> list[str]:
     """Every runnable experiment (``conf/experiment/<name>.yaml``; ``_``-prefixed files are shared parts)."""
@@ -33,7 +30,7 @@ def reports(conf_dir: Path = CONF_DIR) -> dict[str, dict[str, Any]]:
     out = {}
     with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
         for name in experiment_names(conf_dir):
-            cfg = compose("train", overrides=[f"+experiment={name}", *_COMPOSE_OVERRIDES])
+            cfg = compose("train", overrides=[f"+experiment={name}"])  # composed, never resolved
             out[name] = OmegaConf.to_container(cfg.report, resolve=False)
     return out
 
