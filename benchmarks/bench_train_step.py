@@ -20,8 +20,8 @@ temporary git worktree) in the same run and prints both and the ratios:
         [--compare-set loss.checkpoint=true] [--set loss.KEY=VALUE] [--repeats 3] [--threads N]
         [--device cpu]
 
-``--compare-set`` measures this tree a second time with other loss settings (e.g. activation
-checkpointing), in the same run.
+``--compare-set`` measures this tree a second time with other loss or camera settings (e.g. activation
+checkpointing, ``camera.model=learned_global`` in the ``ladder`` setting: rung d's step), in the same run.
 """
 
 from __future__ import annotations
@@ -78,13 +78,15 @@ def synthetic_batch(b_real: int, b_sim: int, size, device: str, n_lenses: int = 
     return batch
 
 
-def make_module(setting: str, device: str, loss_overrides: dict | None = None):
+def make_module(setting: str, device: str, overrides: dict | None = None):
     """The module of a setting, built only from constructor arguments every version accepts (plus
-    ``loss_overrides``, ``--set loss.<key>=<value>``, for this tree's variants)."""
+    ``overrides``, ``--set loss.<key>=<value>`` / ``camera.<key>=<value>``, for this tree's variants)."""
     from depth360.module import Depth360Module
 
     s = SETTINGS[setting]
-    extra = dict(loss_overrides or {})
+    overrides = dict(overrides or {})
+    extra = dict(overrides.get("loss") or {})
+    camera_extra = dict(overrides.get("camera") or {})
     if setting == "monodepth2":
         module = Depth360Module(
             lens_size=s["size"],
@@ -102,13 +104,17 @@ def make_module(setting: str, device: str, loss_overrides: dict | None = None):
             "fov_deg": 190.0,
             "k": [],
         }
+        camera = camera_extra or {"model": "known", "known": {"front": known, "back": known}}
         module = Depth360Module(
             lens_size=s["size"],
-            camera={"model": "known", "known": {"front": known, "back": known}},
+            camera=camera,
             loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": True, **extra},
         )
     else:
-        module = Depth360Module(lens_size=s["size"], **({"loss": extra} if extra else {}))
+        kw = {"loss": extra} if extra else {}
+        if camera_extra:
+            kw["camera"] = camera_extra
+        module = Depth360Module(lens_size=s["size"], **kw)
     return module.to(device)
 
 
@@ -145,7 +151,7 @@ def camera_replay(module, b_real: int, size: int, device: str):
     return run
 
 
-def measure(setting: str, repeats: int, device: str, loss_overrides: dict | None = None) -> dict:
+def measure(setting: str, repeats: int, device: str, overrides: dict | None = None) -> dict:
     """One process's measurement: seconds per step (median), peak tensor memory of a step."""
     import torch
 
@@ -159,7 +165,7 @@ def measure(setting: str, repeats: int, device: str, loss_overrides: dict | None
         reuse_freed_memory()
     torch.manual_seed(0)
     s = SETTINGS[setting]
-    module = make_module(setting, device, loss_overrides)
+    module = make_module(setting, device, overrides)
     module.log = lambda *a, **k: None  # no trainer attached
     module.log_dict = lambda *a, **k: None
     module.train()
@@ -186,15 +192,19 @@ def measure(setting: str, repeats: int, device: str, loss_overrides: dict | None
 
 
 def parse_sets(items: list[str]) -> dict:
-    """``loss.<key>=<yaml value>`` items -> ``{key: value}`` (only the loss section is settable)."""
+    """``loss.<key>=<yaml value>`` / ``camera.<key>=<yaml value>`` items -> ``{section: {key: value}}``
+    (the loss and camera sections are settable; a camera setting replaces the setting's camera)."""
     import yaml
 
-    out = {}
+    out: dict[str, dict] = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or not key.startswith("loss."):
-            raise SystemExit(f"--set / --compare-set: expected loss.<key>=<value>, got {item!r}")
-        out[key.removeprefix("loss.")] = yaml.safe_load(value)
+        section, dot, name = key.partition(".")
+        if not sep or not dot or section not in ("loss", "camera"):
+            raise SystemExit(
+                f"--set / --compare-set: expected loss.<key>=<value> or camera.<key>=<value>, got {item!r}"
+            )
+        out.setdefault(section, {})[name] = yaml.safe_load(value)
     return out
 
 
@@ -222,14 +232,19 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=0, help="OMP threads per measurement (0: default)")
     parser.add_argument("--compare", metavar="GIT_REF", help="also measure this commit, in the same run")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="loss.KEY=VALUE", help="a loss setting of this tree"
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="a loss or camera setting of this tree",
     )
     parser.add_argument(
         "--compare-set",
         action="append",
         default=[],
-        metavar="loss.KEY=VALUE",
-        help="also measure this tree with these loss settings, in the same run (e.g. loss.checkpoint=true)",
+        metavar="SECTION.KEY=VALUE",
+        help="also measure this tree with these loss or camera settings, in the same run "
+        "(e.g. loss.checkpoint=true, camera.model=learned_global)",
     )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()

@@ -10,13 +10,13 @@ error. Also prints the max errors (the numbers in the README's table).
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import torch
+from _figures import save
 
 from depth360.cameras import Lens, axisymmetric_from_lens, max_ray_angle_error, to_opencv_fisheye
 
@@ -82,10 +82,7 @@ def main() -> None:
         xlabel="image radius (normalised)",
         ylabel="error [deg]",
     )
-    fig.tight_layout()
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
+    save(fig, args.out)
 
 
 if __name__ == "__main__":

@@ -24,14 +24,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
+from _figures import labelled_runs, save
 
 from depth360.data import GSSequenceDataset
-from depth360.inference import load_model
-
-
-def _ckpt(path: str) -> Path:
-    p = Path(path)
-    return p if p.suffix == ".ckpt" else p / "checkpoints" / "last.ckpt"
 
 
 def _item(roots: dict[str, Path], spec: str, lens: int) -> tuple[str, dict]:
@@ -66,7 +61,7 @@ def main() -> None:
 
     paths = ensure_builtin("ladder", cache_dir=args.cache_dir)
     roots = {"sim": paths.gs_sim_root, "real": paths.gs_root}
-    runs = [(r.split("=", 1)[0], load_model(_ckpt(r.split("=", 1)[1]))) for r in args.run]
+    runs = labelled_runs(args.run)
     frames = [_item(roots, spec, args.lens) for spec in args.frames]
     cols = 2 + len(runs)
     fig, axes = plt.subplots(len(frames), cols, figsize=(3.2 * cols, 1.9 * len(frames)), squeeze=False)
@@ -91,10 +86,7 @@ def main() -> None:
             show(axes[row, 2 + k], rng, mask, (lo, hi), f"{label} (Abs-Rel {err:.2f})")
     for ax in axes.flat:
         ax.axis("off")
-    fig.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
+    save(fig, args.out)
 
 
 if __name__ == "__main__":

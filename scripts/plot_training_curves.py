@@ -2,11 +2,12 @@
 
     python scripts/plot_training_curves.py --out docs/figures/ladder_curves.png \
         --run "a=runs/selfsup_oracle_pose" --run "b=runs/selfsup_learned_pose" \
-        [--terms J_bimg J_pose] [--metric val/sim/abs_rel_ms] [--smooth 50]
+        [--terms J_bimg J_pose] [--metric val/sim/abs_rel_ms [val/sim/camera/front/ray_err_median_deg]]
+        [--smooth 50]
 
-Each ``--run`` is ``label=<run dir>``; the newest ``metrics.csv`` under it (Lightning's CSV logger)
-is read. One panel per loss term (a running mean over ``--smooth`` steps), one for the validation
-metric at each validation step.
+Each ``--run`` is ``label=<run dir>``; every ``metrics.csv`` under it (Lightning's CSV logger; a resumed
+run has one per session, read oldest first) is read. One panel per loss term (a running mean over
+``--smooth`` steps), one per validation metric at each validation step.
 """
 
 from __future__ import annotations
@@ -20,14 +21,21 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from _figures import save
 
 
 def read_metrics(run: Path) -> list[dict[str, str]]:
     files = sorted(run.rglob("metrics.csv"), key=lambda p: p.stat().st_mtime)
     if not files:
         raise FileNotFoundError(f"{run}: no metrics.csv (train with logger=csv)")
-    with open(files[-1], newline="") as f:
-        return list(csv.DictReader(f))
+    rows: list[dict[str, str]] = []
+    for path in files:
+        with open(path, newline="") as f:
+            new = list(csv.DictReader(f))
+        # A resumed session restarts at its checkpoint's step: its rows replace the earlier ones from there.
+        first = min((int(r["step"]) for r in new), default=None)
+        rows = [r for r in rows if first is None or int(r["step"]) < first] + new
+    return rows
 
 
 def series(rows: list[dict[str, str]], key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -49,12 +57,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="append", required=True, help="label=<run dir>")
     ap.add_argument("--terms", nargs="+", default=["J_bimg", "J_pose"])
-    ap.add_argument("--metric", default="val/sim/abs_rel_ms")
+    ap.add_argument("--metric", nargs="+", default=["val/sim/abs_rel_ms"])
     ap.add_argument("--smooth", type=int, default=50)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     runs = [(r.split("=", 1)[0], read_metrics(Path(r.split("=", 1)[1]))) for r in args.run]
-    panels = [f"train/{t}" for t in args.terms] + [args.metric]
+    panels = [f"train/{t}" for t in args.terms] + list(args.metric)
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.2), squeeze=False)
     for ax, key in zip(axes[0], panels):
         for label, rows in runs:
@@ -71,10 +79,7 @@ def main() -> None:
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
+    save(fig, args.out)
 
 
 if __name__ == "__main__":

@@ -61,12 +61,35 @@ def find_runs(root: Path) -> tuple[list[dict], list[Path]]:
     return records, missing
 
 
+#: The learned lens's columns: per run the worst lens's value (the bars hold per lens).
+LENS = {
+    "ray_err_median_deg": "lens err median °",
+    "ray_err_max_deg": "lens err max °",
+    "principal_point_err": "principal point err (% of image)",
+}
+
+
 def experiment_key(rec: dict) -> str:
-    """The row a run belongs to: its experiment, plus ``@<schedule>`` when it ran at another schedule
-    than the CPU-sized default (``schedule=paper``), so the two never average together."""
+    """The row a run belongs to: its experiment, plus ``[<variant>]`` for a labelled variant of it
+    (``report.variant``, e.g. the camera of the lens-recovery study) and ``@<schedule>`` when it ran at
+    another schedule than the CPU-sized default (``schedule=paper``), so none average together."""
     name = rec.get("experiment") or rec.get("task_name") or Path(rec["_path"]).parent.name
-    schedule = (rec.get("report") or {}).get("schedule")
+    report = rec.get("report") or {}
+    if report.get("variant"):
+        name = f"{name}[{report['variant']}]"
+    schedule = report.get("schedule")
     return name if schedule in (None, "cpu") else f"{name}@{schedule}"
+
+
+def lens_error(rec: dict, key: str) -> float | None:
+    """The worst lens's ``key`` camera error on the run's evaluation set (None without a learned lens)."""
+    eval_set = (rec.get("report") or {}).get("eval_set", "sim")
+    prefix, suffix = f"test/{eval_set}/camera/", f"/{key}"
+    vals = [v for k, v in (rec.get("metrics") or {}).items() if k.startswith(prefix) and k.endswith(suffix)]
+    if not vals:
+        return None
+    worst = max(float(v) for v in vals)
+    return 100.0 * worst if key == "principal_point_err" else worst
 
 
 def _mean_std(values: list[float]) -> tuple[float, float]:
@@ -106,6 +129,8 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
             row[f"{view}_abs_rel"] = _mean_std(
                 [((r.get("view_metrics") or {}).get(view) or {}).get("abs_rel") for r in recs]
             )
+        for key in LENS:
+            row[key] = _mean_std([lens_error(r, key) for r in recs])
         walls = [r.get("wall_s") for r in recs if r.get("wall_s") is not None]
         row["wall_s_mean"] = statistics.fmean(walls) if walls else math.nan
         row["wall_s_total"] = sum(walls) if walls else math.nan
@@ -133,6 +158,8 @@ def reference_rows(records: Iterable[dict]) -> list[dict]:
             row[m] = _mean_std([rec["view_metrics"][view].get(m) for rec in recs])
         for sec in SECONDARY:
             row[f"{sec}_abs_rel"] = (math.nan, math.nan)
+        for key in LENS:
+            row[key] = (0.0, math.nan) if view == "oracle" else (math.nan, math.nan)
         rows.append(row)
     return rows
 
@@ -150,12 +177,15 @@ def _fmt_time(seconds: float) -> str:
 
 
 def markdown(rows: list[dict], missing: list[Path], root: Path, references: list[dict] | None = None) -> str:
+    # The lens columns appear when a row learned a lens.
+    lens_keys = [k for k in LENS if any(math.isfinite(r[k][0]) for r in rows)]
     heads = [
         "Method",
         "experiment",
         "eval",
         *METRICS.values(),
         *SECONDARY.values(),
+        *(LENS[k] for k in lens_keys),
         "seeds",
         "wall / run",
         "paper Abs-Rel",
@@ -171,6 +201,7 @@ def markdown(rows: list[dict], missing: list[Path], root: Path, references: list
                     f"{r['eval']} ({r['eval_set']})",
                     *(_fmt(*r[m]) for m in METRICS),
                     *("–" for _ in SECONDARY),
+                    *(_fmt(*r[k]) for k in lens_keys),
                     f"(n={r['n']})",
                     "–",
                     "–",
@@ -190,6 +221,7 @@ def markdown(rows: list[dict], missing: list[Path], root: Path, references: list
                     f"{r['eval']} ({r['eval_set']})",
                     *(_fmt(*r[m]) for m in METRICS),
                     *(_fmt(*r[f"{v}_abs_rel"]) for v in SECONDARY),
+                    *(_fmt(*r[k]) for k in lens_keys),
                     f"{seeds} (n={r['n']})",
                     _fmt_time(r["wall_s_mean"]),
                     "–" if paper is None else f"{paper:.3f}",
@@ -205,6 +237,13 @@ def markdown(rows: list[dict], missing: list[Path], root: Path, references: list
         "The italic reference rows are computed on the same test set through the same metric path: "
         "the oracle (what a perfect network scores) and a constant prediction (what no learning scores).",
     ]
+    if lens_keys:
+        notes.append(
+            "Lens columns: the learned camera's mean over the test set against the simulator's true lens, "
+            "the worse of the two lenses per run (ray-angle error over the true lens's image circle up to "
+            "90°; principal point as % of the image size). Rows with the known lens show the fit error of "
+            "the true lens in the model (about 0.01°); '–': no camera to compare."
+        )
     if missing:
         notes.append(f"Missing results ({len(missing)} runs without results.json):")
         notes += [f"- `{p}`" for p in missing]
@@ -215,6 +254,7 @@ def write_csv(rows: list[dict], path: Path) -> None:
     fields = ["row", "experiment", "eval", "eval_set", "n", "seeds"]
     for m in METRICS:
         fields += [f"{m}_mean", f"{m}_std"]
+    fields += [f"{k}_{s}" for k in LENS for s in ("mean", "std")]
     fields += ["wall_s_mean", "wall_s_total", *(f"paper_{m}" for m in METRICS)]
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
@@ -224,6 +264,8 @@ def write_csv(rows: list[dict], path: Path) -> None:
             out["seeds"] = " ".join(str(s) for s in r["seeds"])
             for m in METRICS:
                 out[f"{m}_mean"], out[f"{m}_std"] = r[m]
+            for k in LENS:
+                out[f"{k}_mean"], out[f"{k}_std"] = r[k]
             out["wall_s_mean"], out["wall_s_total"] = r["wall_s_mean"], r["wall_s_total"]
             for m in METRICS:
                 out[f"paper_{m}"] = r["paper"].get(m, "")
@@ -231,7 +273,7 @@ def write_csv(rows: list[dict], path: Path) -> None:
 
 
 def write_runs_csv(records: list[dict], path: Path) -> None:
-    fields = ["experiment", "row", "seed", "eval", *METRICS, "wall_s", "path"]
+    fields = ["experiment", "row", "seed", "eval", *METRICS, *LENS, "wall_s", "path"]
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
@@ -245,6 +287,7 @@ def write_runs_csv(records: list[dict], path: Path) -> None:
                     "seed": rec.get("seed"),
                     "eval": "median-scaled" if report.get("median_scaled") else "raw",
                     **{m: tm.get(m, "") for m in METRICS},
+                    **{k: lens_error(rec, k) for k in LENS},
                     "wall_s": rec.get("wall_s"),
                     "path": rec["_path"],
                 }

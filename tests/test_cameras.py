@@ -13,6 +13,7 @@ from depth360.cameras import (
     Lens,
     PinholeCamera,
     axisymmetric_from_lens,
+    lens_rays,
     max_ray_angle_error,
     pixel_grid,
     ray_angle_error,
@@ -400,3 +401,80 @@ def test_bad_input_errors_name_the_argument():
         Lens.from_fov("pinhole", 190.0)
     with pytest.raises(ValueError, match="fx, fy: expected positive"):
         Lens("equidistant", -1.0, 1.0)
+
+
+# ---------------------------------------------------------------------------------- parametric models
+PARAMETRIC = {
+    "ucm": [0.6, 0.62, 0.02, -0.01, 0.6],
+    "eucm": [0.6, 0.62, 0.02, -0.01, 0.6, 1.2],
+    "ds": [0.5, 0.52, 0.02, -0.01, -0.2, 0.58],
+}
+
+
+@pytest.mark.parametrize("model", sorted(PARAMETRIC))
+def test_parametric_round_trip_and_gradients(model):
+    from depth360.cameras import ParametricCamera
+
+    torch.manual_seed(0)
+    cam = ParametricCamera(torch.tensor([PARAMETRIC[model]], dtype=torch.float64), model)
+    uv = torch.rand(1, 500, 2, dtype=torch.float64) * 2 - 1
+    rays, valid = cam.unproject_uv(uv)
+    assert 0.5 < float(valid.double().mean()) < 1.0  # a fisheye: the image corners are beyond 90 deg
+    back, valid_back = cam.project_points(rays * 2.5)
+    assert bool(valid_back[valid].all())
+    torch.testing.assert_close(back[valid], uv[valid], atol=1e-9, rtol=0)
+    # Out-of-view rays stay finite (and point at the rim).
+    assert bool(torch.isfinite(rays).all())
+    p = cam.params.clone().requires_grad_(True)
+    pts = (rays[valid] * 2.5).unsqueeze(0)[:, :20]
+    assert torch.autograd.gradcheck(
+        lambda q: ParametricCamera(q, model).project_points(pts)[0], (p,), eps=1e-6, atol=1e-5
+    )
+
+
+def test_parametric_special_cases():
+    """UCM at alpha = 0 is the pinhole camera; EUCM at beta = 1 and DS at xi = 0 are UCM."""
+    from depth360.cameras import ParametricCamera, PinholeCamera
+
+    torch.manual_seed(0)
+    pts = torch.randn(1, 200, 3, dtype=torch.float64) + torch.tensor([0.0, 0.0, 3.0], dtype=torch.float64)
+    ucm0 = ParametricCamera(torch.tensor([[1.1, 1.2, 0.05, -0.02, 0.0]], dtype=torch.float64), "ucm")
+    pin = PinholeCamera.from_normalised(1.1, 1.2, 0.05, -0.02).to(torch.float64)
+    (a, va), (b, vb) = ucm0.project_points(pts), pin.project_points(pts)
+    assert torch.equal(va, vb) and int(va.sum()) > 50
+    torch.testing.assert_close(a[va], b[vb])
+    ucm = ParametricCamera(torch.tensor([[0.6, 0.6, 0.0, 0.0, 0.55]], dtype=torch.float64), "ucm")
+    eucm = ParametricCamera(torch.tensor([[0.6, 0.6, 0.0, 0.0, 0.55, 1.0]], dtype=torch.float64), "eucm")
+    ds = ParametricCamera(torch.tensor([[0.6, 0.6, 0.0, 0.0, 0.0, 0.55]], dtype=torch.float64), "ds")
+    for other in (eucm, ds):
+        torch.testing.assert_close(other.project_points(pts), ucm.project_points(pts))
+    with pytest.raises(ValueError, match="params"):
+        ParametricCamera(torch.zeros(1, 5), "ds")
+    with pytest.raises(ValueError, match="model"):
+        ParametricCamera(torch.zeros(1, 5), "kb")
+
+
+@pytest.mark.parametrize(("model", "bound"), [("ucm", 0.5), ("eucm", 0.1), ("ds", 0.15)])
+def test_parametric_models_fit_the_simulators_fisheye(model, bound):
+    """Learnable intrinsics fitted to the simulator's off-centre equidistant 190-degree lens by ray
+    alignment reach the model's accuracy (the lens-recovery table's floor for each baseline)."""
+    from depth360.cameras.providers import GlobalParametricCamera
+    from depth360.config import CameraConfig
+
+    lens = Lens.from_dict(
+        {"family": "equidistant", "fx": 0.5911, "fy": 0.5911, "cx": 0.02, "cy": -0.015, "fov_deg": 190.0}
+    )
+    prov = GlobalParametricCamera(CameraConfig(model=f"learned_{model}"), 1, model)
+    true, ok = lens_rays(lens, 48, 48, dtype=torch.float32)
+    seen = ok & (true[..., 2] >= 0)
+    opt = torch.optim.Adam(prov.parameters(), lr=2e-2)
+    for _ in range(400):
+        rays = prov(None, 1)[0].rays(48, 48)[0][0].permute(1, 2, 0)
+        loss = (1 - (rays / rays.norm(dim=-1, keepdim=True) * true).sum(-1))[seen].mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    err, mask = ray_angle_error(prov(None, 1)[0], lens, 96, 96)
+    assert float(err[mask].median()) < bound
+    fx, fy, cx, cy = prov.intrinsics()[0, :4].tolist()
+    assert cx == pytest.approx(0.02, abs=2e-3) and cy == pytest.approx(-0.015, abs=2e-3)

@@ -40,6 +40,25 @@ def test_gt_is_the_clear_minimum_of_j_bimg(sequences_root):
     assert vals["constant"] > 1.15 * vals["gt"]
 
 
+def test_true_lens_is_the_minimum_of_j_bimg_at_gt_geometry(sequences_root):
+    """What makes lens learning possible: with the GT ranges and the reference pose, J_bimg is lower for
+    the true lens than for lenses 1.8 degrees or more off, and the learned camera's start (7.6 degrees
+    off) costs clearly more. At this test's 64 px a lens 0.6 degrees off (r x 0.99) is not resolved
+    (within 1 % of the true lens's J_bimg); at the ladder's 128 px it costs +2.6 % (docs/lens.md)."""
+    from depth360.sim.landscape import lens_landscape
+
+    batch, lenses = load_batch(sequences_root, "train", SIZE, n_g=5, samples=12)
+    vals = lens_landscape(batch, lenses)
+    print("J_bimg lens landscape:", {k: (round(v, 4), round(e, 2)) for k, (v, e) in vals.items()})
+    true, err = vals["true"]
+    assert err < 0.05
+    assert vals["start"][0] > 1.2 * true and vals["start"][1] > 5
+    for name, (value, err) in vals.items():
+        if err > 1.5:
+            assert value > true, name
+    assert abs(vals["r x0.99"][0] / true - 1) < 0.05
+
+
 def test_both_source_frames_one_before_one_after_with_their_own_motion(sequences_root):
     """source_frames=both: a source on each side of the target, each with the reference motion that
     the paper's one-source draw gives for the same frame pair."""
@@ -118,11 +137,12 @@ def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
     assert corr > 0.5
 
 
-#: Each rung: what its first step trains and whether it is evaluated median-scaled. Rung b starts
+#: Each rung: what its first step trains and whether it is evaluated median-scaled. Rungs b and d start
 #: with f_pose alone on J_pose (model.optim.pose_warmup_steps); c and c' train every term at once.
 RUNGS = {
     "selfsup_oracle_pose": ({"J_bimg", "J_sm"}, True),
     "selfsup_learned_pose": ({"J_pose"}, False),
+    "selfsup_learned_camera": ({"J_pose"}, False),
     "selfsup_real_domain": ({"J_bimg", "J_sm", "J_pose", "J_fcl", "J_lbl"}, False),
     "selfsup_real_domain_wo_jfloor": ({"J_bimg", "J_sm", "J_pose"}, False),
 }
@@ -136,9 +156,15 @@ def test_rung_runs_by_name(name, sim_cache, tmp_path):
     cfg = compose_train([f"+experiment={name}"], tmp_path)
     assert cfg.report.table == "ladder" and cfg.report.median_scaled is ms
     assert cfg.data.lens_size == [128, 128] and cfg.data.n_g == 5 and cfg.loss.automask
-    assert cfg.camera.model == "known" and "sim" not in cfg.data.train_sources  # no simulator GT
+    learns_lens = name == "selfsup_learned_camera"
+    assert (
+        cfg.camera.model == "known"
+    ) is not learns_lens and "sim" not in cfg.data.train_sources  # no simulator GT
     warmup = cfg.model.optim.pose_warmup_steps
-    assert (warmup > 0) is (name == "selfsup_learned_pose") and warmup < cfg.trainer.max_steps
+    assert (warmup > 0) is (name in ("selfsup_learned_pose", "selfsup_learned_camera"))
+    assert warmup < cfg.trainer.max_steps
+    # Rung d holds the lens until depth has structure (after the pose warm-up).
+    assert (cfg.model.optim.camera_warmup_steps > warmup) is learns_lens
     overrides = [
         f"+experiment={name}",
         *TINY_SEQUENCES,
@@ -148,3 +174,6 @@ def test_rung_runs_by_name(name, sim_cache, tmp_path):
     results = run_train(overrides, tmp_path, sim_cache)
     assert {k.split("/", 1)[1] for k in results if k.startswith("train/J_")} == terms
     assert results["test/real/oracle/abs_rel"] <= 0.01
+    # The lens's error is reported either way: ~0 for the true lens, the untrained start's 7.6 degrees
+    # for rung d after one (camera-frozen) step.
+    assert (results["test/real/camera/front/ray_err_median_deg"] > 5.0) is learns_lens

@@ -266,3 +266,20 @@ def test_floor_mask_matches_geometry(rays64):
     # No pixel sees below the floor (e.g. under a wall).
     assert float(z[~floor & (depth > 0)].min()) > -1e-4
     assert int((frame.floor[:, :s] & ~rays64.front.valid).sum()) == 0
+
+
+def test_presets_can_start_from_another_preset(tmp_path, monkeypatch):
+    """The lens-recovery presets are the ladder's scenes through another true lens (a ``defaults`` list)."""
+    from depth360.sim import config as sim_config
+
+    ladder, equisolid = sim_config.compose("ladder"), sim_config.compose("ladder_equisolid")
+    assert equisolid.name == "ladder_equisolid" and equisolid.camera.front.family == "equisolid"
+    assert equisolid.domains == ladder.domains and ladder.camera.front.family == "equidistant"
+    assert sim_config.spec_from_config(equisolid) is not None
+    # A loop in the defaults is named, not followed forever.
+    (tmp_path / "preset").mkdir()
+    (tmp_path / "preset" / "a.yaml").write_text("defaults: [b, _self_]\nname: a\n")
+    (tmp_path / "preset" / "b.yaml").write_text("defaults: [a]\nname: b\n")
+    monkeypatch.setattr(sim_config, "CONF_DIR", tmp_path)
+    with pytest.raises(ValueError, match="a -> b -> a"):
+        sim_config.preset_layers("a")

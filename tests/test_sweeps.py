@@ -151,6 +151,41 @@ def test_collect_mean_std_order_and_missing_runs(tmp_path):
     assert len(list(csv.DictReader(paths["runs"].open()))) == 4
 
 
+def test_collect_variants_and_the_learned_lens_columns(tmp_path):
+    """Variants of one experiment (``report.variant``) are rows of their own; a learned lens adds the
+    worst lens's camera errors, mean ± std over seeds."""
+    root = tmp_path / "lens"
+    for variant, errs in (("global", (0.4, 0.6)), ("ucm", (1.5, 2.5))):
+        for seed, err in enumerate(errs):
+            _fake_run(root, f"{variant}{seed}", "d", seed, 0.2, ms=False)
+            path = root / f"{variant}{seed}" / "results.json"
+            rec = json.loads(path.read_text())
+            rec["report"]["variant"] = variant
+            rec["metrics"] = {
+                "test/sim/camera/front/ray_err_median_deg": err,
+                "test/sim/camera/back/ray_err_median_deg": err / 2,  # the front lens is the worse
+                "test/sim/camera/front/ray_err_max_deg": 3 * err,
+                "test/sim/camera/back/ray_err_max_deg": 1.0,
+                "test/sim/camera/front/principal_point_err": 0.01,
+                "test/sim/camera/back/principal_point_err": 0.002,
+                "test/real/camera/front/ray_err_median_deg": 99.0,  # another set: not this row's
+            }
+            path.write_text(json.dumps(rec))
+    _fake_run(root, "known", "b", 0, 0.2, ms=False)
+    paths = collect.collect(root, tmp_path / "out")
+    rows = {r["experiment"]: r for r in csv.DictReader(paths["csv"].open())}
+    assert set(rows) == {"b", "d[global]", "d[ucm]"}
+    assert float(rows["d[global]"]["ray_err_median_deg_mean"]) == pytest.approx(0.5)
+    assert float(rows["d[ucm]"]["ray_err_median_deg_std"]) == pytest.approx(statistics.stdev([1.5, 2.5]))
+    assert float(rows["d[ucm]"]["ray_err_max_deg_mean"]) == pytest.approx(6.0)
+    assert float(rows["d[global]"]["principal_point_err_mean"]) == pytest.approx(1.0)  # percent
+    assert math.isnan(float(rows["b"]["ray_err_median_deg_mean"]))
+    md = paths["md"].read_text()
+    assert "lens err median °" in md.splitlines()[0]
+    line = next(x for x in md.splitlines() if "`d[global]`" in x)
+    assert "| 0.500 ± 0.141 | 1.500 ± 0.424 | 1.000 ± 0.000 |" in line
+
+
 def test_collect_rejects_mixed_evaluation_modes(tmp_path):
     _fake_run(tmp_path, "0", "x", 0, 0.2, ms=False)
     _fake_run(tmp_path, "1", "x", 1, 0.2, ms=True)

@@ -23,16 +23,38 @@ def from_mapping(cls, data: Mapping | None, where: str):
     return cls(**data)
 
 
+#: The values of ``camera.model``; the ``learned*`` ones are trained with the networks.
+CAMERA_MODELS = (
+    "learned",
+    "learned_global",
+    "learned_ucm",
+    "learned_eucm",
+    "learned_ds",
+    "known",
+    "half_sphere",
+    "pinhole",
+)
+
+
 @dataclass
 class CameraConfig:
     """Which camera model the warps use.
 
     ``model``: ``learned`` (the paper's axisymmetric model predicted by f_cam per image),
+    ``learned_global`` (the axisymmetric model as learnable parameters per lens, no head),
+    ``learned_ucm`` / ``learned_eucm`` / ``learned_ds`` (parametric fisheye models with learnable
+    intrinsics per lens: unified, extended unified and double sphere, as in TRI's vidar),
     ``known`` (axisymmetric from calibrated lenses, the "known" rows: equal-interval b, fixed h, r, o),
     ``half_sphere`` (the monodepth2 baseline's model, eqs. XY_app/xy_app), ``pinhole`` (fixed K).
     """
 
     model: str = "learned"
+    #: ``learned`` head and mirrored training samples: ``image`` (the paper: the head sees the mirrored
+    #: image and its prediction is used as it is) or ``mirror_o`` (the head's o_x is mirrored for a
+    #: mirrored sample, so it always predicts the lens's own camera; a per-image head cannot tell a
+    #: mirrored image from an unmirrored one, and an off-centre o_x averages to 0 under ``image``).
+    #: Learnable global cameras always mirror their principal point, as fixed cameras do.
+    flip_mode: str = "image"
     n_segments: int = 32
     r_range: tuple[float, float] = (0.5, 1.5)
     o_range: float = 1.0
@@ -50,10 +72,10 @@ class CameraConfig:
     flip_average_at_eval: bool = True
 
     def __post_init__(self) -> None:
-        if self.model not in ("learned", "known", "half_sphere", "pinhole"):
-            raise ValueError(
-                f"camera.model: expected learned, known, half_sphere or pinhole, got {self.model!r}"
-            )
+        if self.model not in CAMERA_MODELS:
+            raise ValueError(f"camera.model: expected one of {', '.join(CAMERA_MODELS)}, got {self.model!r}")
+        if self.flip_mode not in ("image", "mirror_o"):
+            raise ValueError(f"camera.flip_mode: expected 'image' or 'mirror_o', got {self.flip_mode!r}")
         if self.model == "known" and not self.known:
             raise ValueError("camera.known: the 'known' camera needs one lens dict per lens (front, back)")
         if (

@@ -54,13 +54,12 @@ def make_metrics(
     stage: str,
     cfg: EvalConfig,
     *,
-    camera_model: str,
     n_lenses: int,
-    n_segments: int,
+    camera_vector_size: int | None,
 ) -> nn.ModuleDict:
     """One metric group per evaluation set: ATE for a ``pose`` set, else every depth view (and the
-    reference views at test) without and with median scaling, and the mean camera of an
-    axisymmetric model."""
+    reference views at test) without and with median scaling, and the mean camera (of cameras with
+    ``camera_vector_size`` parameters; None: no camera errors)."""
     metrics = nn.ModuleDict()
     for s in sets:
         group = nn.ModuleDict()
@@ -74,8 +73,8 @@ def make_metrics(
                 group[f"{view}__{'ms' if ms else 'raw'}"] = DepthMetrics(
                     median_scaling=ms, min_depth=cfg.min_depth, max_depth=cfg.max_depth
                 )
-        if camera_model in ("learned", "known"):
-            group["camera"] = MeanCamera(n_lenses, n_segments)
+        if camera_vector_size is not None:
+            group["camera"] = MeanCamera(n_lenses, camera_vector_size)
         metrics[s.name] = group
     return metrics
 
@@ -273,13 +272,14 @@ class EvaluationHooks:
         return snippet_positions(self.predict_pose, snippet)  # type: ignore[attr-defined]
 
     def _metrics(self, sets: list[EvalSet], stage: str) -> nn.ModuleDict:
-        c = self.camera_cfg  # type: ignore[attr-defined]
-        kw = {"camera_model": c.model, "n_lenses": self.n_lenses, "n_segments": c.n_segments}  # type: ignore[attr-defined]
+        kw = {"n_lenses": self.n_lenses, "camera_vector_size": self.camera.vector_size}  # type: ignore[attr-defined]
         return make_metrics(sets, stage, self.eval_cfg, **kw).to(self.device)  # type: ignore[attr-defined]
 
     def on_validation_start(self) -> None:
         self._val_sets = eval_sets_of(self.trainer.datamodule, "val")  # type: ignore[attr-defined]
         self.val_metrics = self._metrics(self._val_sets, "val")
+        # The learned lens's error is logged at every validation: its training curve.
+        self._val_lenses = true_lenses(self._val_sets, self.n_lenses)  # type: ignore[attr-defined]
 
     def on_test_start(self) -> None:
         self._test_sets = eval_sets_of(self.trainer.datamodule, "test")  # type: ignore[attr-defined]
@@ -301,7 +301,7 @@ class EvaluationHooks:
         return out
 
     def on_validation_epoch_end(self) -> None:
-        self._log_metrics("val", self.val_metrics)
+        self._log_metrics("val", self.val_metrics, self._val_lenses)
 
     def on_test_epoch_end(self) -> None:
         self.test_results = self._log_metrics("test", self.test_metrics, self._test_lenses)

@@ -21,7 +21,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import nn
 
 from depth360 import CONF_DIR
-from depth360.cameras import AxisymmetricCamera, PinholeCamera
+from depth360.cameras import AxisymmetricCamera, ParametricCamera, PinholeCamera
 from depth360.data.io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, DataError
 from depth360.data.transforms import lens_stack, resize_image, split_lenses, to_chw
 from depth360.module import Depth360Module
@@ -188,8 +188,9 @@ class Depth360Deploy(nn.Module):
     * ``points (B, L, 3, h, w)``: each pixel back-projected with its lens's predicted camera, in that
       lens's frame (x right, y down, z forward); ``valid (B, L, h, w)`` bool: the pixel's ray is in
       the camera model's view (combine with the dataset's mask M);
-    * for axisymmetric cameras (learned, known): ``b, h (B, L, N_b + 1)``, ``r, o (B, L, 2)``, the
-      surface breakpoints and Part I of the model; for pinhole cameras ``K (B, L, 3, 3)``.
+    * for axisymmetric cameras (learned, learned_global, known): ``b, h (B, L, N_b + 1)``, ``r, o (B, L,
+      2)``, the surface breakpoints and Part I of the model; for pinhole cameras ``K (B, L, 3, 3)``;
+      for parametric ones (learned_ucm / _eucm / _ds) ``intrinsics (B, L, P)``.
 
     Args:
         module: the trained :class:`Depth360Module`.
@@ -220,10 +221,12 @@ class Depth360Deploy(nn.Module):
             raise ValueError(f"lookup: expected 'active' or 'min', got {self.lookup!r}")
         self.flip_average = bool(cfg.flip_average_at_eval if flip_average is None else flip_average)
         names = ["depth", "points", "valid"]
-        if cfg.model in ("learned", "known"):
+        if cfg.model in ("learned", "learned_global", "known"):
             names += ["b", "h", "r", "o"]
         elif cfg.model == "pinhole":
             names += ["K"]
+        elif cfg.model.startswith("learned_"):
+            names += ["intrinsics"]
         self.output_names: list[str] = names
 
     def forward(self, image: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -255,11 +258,20 @@ class Depth360Deploy(nn.Module):
         depth = m.z_depth(depth.flatten(0, 1).unsqueeze(1), ray_stack.flatten(0, 1)).view(b, n, h, w)
         points = ray_stack * depth.unsqueeze(2)
         out: list[torch.Tensor] = [depth, points, torch.stack(valid, 1)]
-        if isinstance(cameras[0], AxisymmetricCamera):
-            out += [torch.stack([getattr(c, k) for c in cameras], 1) for k in "bhro"]
-        elif isinstance(cameras[0], PinholeCamera):
-            out.append(torch.stack([c.K for c in cameras], 1))
-        return tuple(out)
+        return tuple(out + list(camera_outputs(cameras).values()))
+
+
+def camera_outputs(cameras: list) -> dict[str, torch.Tensor]:
+    """The camera outputs of :class:`Depth360Deploy` of one camera batch per lens: ``b, h, r, o (B, L, .)``
+    of axisymmetric cameras, ``K (B, L, 3, 3)`` of pinhole ones, ``intrinsics (B, L, P)`` of parametric
+    ones (UCM / EUCM / double sphere, :data:`depth360.cameras.parametric.PARAM_NAMES`)."""
+    if isinstance(cameras[0], AxisymmetricCamera):
+        return {k: torch.stack([getattr(c, k) for c in cameras], 1) for k in "bhro"}
+    if isinstance(cameras[0], PinholeCamera):
+        return {"K": torch.stack([c.K for c in cameras], 1)}
+    if isinstance(cameras[0], ParametricCamera):
+        return {"intrinsics": torch.stack([c.params for c in cameras], 1)}
+    return {}
 
 
 def reference_outputs(module: Depth360Module, image: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -276,11 +288,7 @@ def reference_outputs(module: Depth360Module, image: torch.Tensor) -> dict[str, 
         rays = [cam.rays(h, w) for cam in cameras]
         out["points"] = torch.stack([r for r, _ in rays], 1) * depth
         out["valid"] = torch.stack([v[:, 0] for _, v in rays], 1)
-        if isinstance(cameras[0], AxisymmetricCamera):
-            for k in "bhro":
-                out[k] = torch.stack([getattr(c, k) for c in cameras], 1)
-        elif isinstance(cameras[0], PinholeCamera):
-            out["K"] = torch.stack([c.K for c in cameras], 1)
+        out.update(camera_outputs(cameras))
     return out
 
 

@@ -16,7 +16,7 @@ import math
 import torch
 from torchmetrics import Metric
 
-from depth360.cameras import AxisymmetricCamera, Lens, ray_angle_error
+from depth360.cameras import Lens, ray_angle_error
 
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 
@@ -127,33 +127,38 @@ class DepthMetrics(Metric):
 
 
 class MeanCamera(Metric):
-    """Mean of predicted axisymmetric parameters ``(b, h, r, o)`` per lens over a test set."""
+    """Mean camera per lens over a test set: the mean of each camera's ``to_vector()`` (axisymmetric
+    ``b, h, r, o``; a parametric model's intrinsics), rebuilt as a camera of the same model."""
 
     full_state_update = False
 
-    def __init__(self, n_lenses: int, n_segments: int) -> None:
+    def __init__(self, n_lenses: int, size: int) -> None:
         super().__init__()
-        self.n_lenses, self.n_segments = n_lenses, n_segments
-        size = n_lenses * (2 * (n_segments + 1) + 4)
-        self.add_state("sums", default=torch.zeros(size, dtype=torch.float64), dist_reduce_fx="sum")
+        self.n_lenses, self.size = n_lenses, size
+        self.add_state(
+            "sums", default=torch.zeros(n_lenses * size, dtype=torch.float64), dist_reduce_fx="sum"
+        )
         self.add_state("count", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
+        self._like: list = []
 
-    def update(self, cameras: list[AxisymmetricCamera]) -> None:  # type: ignore[override]
+    def update(self, cameras: list) -> None:  # type: ignore[override]
         """One camera batch per lens (same batch size)."""
-        flat = torch.cat(
-            [torch.cat([c.b, c.h, c.r, c.o], dim=1).to(torch.float64) for c in cameras], dim=1
-        )  # (B, L * P)
+        vectors = [c.to_vector().to(torch.float64) for c in cameras]
+        if any(v.shape[1] != self.size for v in vectors):
+            raise ValueError(
+                f"cameras: expected parameter vectors of length {self.size}, "
+                f"got {[v.shape[1] for v in vectors]}"
+            )
+        flat = torch.cat(vectors, dim=1)  # (B, L * P)
         self.sums += flat.sum(0)
         self.count += flat.shape[0]
+        self._like = list(cameras)
 
-    def compute(self) -> list[AxisymmetricCamera]:
+    def compute(self) -> list:
+        if not self._like:
+            raise RuntimeError("MeanCamera: no camera seen (update was never called)")
         mean = (self.sums / self.count.clamp_min(1)).view(self.n_lenses, -1)
-        n1 = self.n_segments + 1
-        cams = []
-        for row in mean:
-            b, h, r, o = row[:n1], row[n1 : 2 * n1], row[2 * n1 : 2 * n1 + 2], row[2 * n1 + 2 :]
-            cams.append(AxisymmetricCamera(b[None], h[None], r[None], o[None], validate=False))
-        return cams
+        return [like.from_vector(row[None]) for like, row in zip(self._like, mean)]
 
 
 def snippet_ate(pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> torch.Tensor:
@@ -207,10 +212,20 @@ class ATEMetric(Metric):
 
 
 def camera_errors(camera, lens: Lens, size: int = 256) -> dict[str, float]:
-    """Median and max ray-angle error (degrees) of ``camera`` against the true ``lens``."""
+    """Median and max ray-angle error (degrees) of ``camera`` against the true ``lens``, and the
+    principal-point error: the distance between the image points of the optical axis, as a fraction of
+    the image size (normalised coordinates span 2)."""
     err, mask = ray_angle_error(camera, lens, size, size)
     vals = err[mask]
-    return {"ray_err_median_deg": float(vals.median()), "ray_err_max_deg": float(vals.max())}
+    axis = torch.tensor([[[0.0, 0.0, 1.0]]], dtype=camera.dtype, device=camera.device)
+    uv, _ = camera.project_points(axis.expand(camera.batch_size, 1, 3))
+    true_pp = torch.tensor([lens.cx, lens.cy], dtype=uv.dtype, device=uv.device)
+    pp = float(torch.linalg.vector_norm(uv[0, 0] - true_pp)) / 2.0
+    return {
+        "ray_err_median_deg": float(vals.median()),
+        "ray_err_max_deg": float(vals.max()),
+        "principal_point_err": pp,
+    }
 
 
 def format_table(results: dict[str, float], title: str = "test") -> str:

@@ -46,7 +46,15 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from depth360.cameras import AxisymmetricCamera, CameraModel, PinholeCamera, pixel_grid, to_opencv_fisheye
+from depth360.cameras import (
+    PARAM_NAMES,
+    AxisymmetricCamera,
+    CameraModel,
+    ParametricCamera,
+    PinholeCamera,
+    pixel_grid,
+    to_opencv_fisheye,
+)
 from depth360.cameras.lenses import normalised_to_pixel_K
 from depth360.config import LENS_NAMES
 from depth360.data.io import DataError, natural_key, read_image, read_mask
@@ -280,6 +288,8 @@ class CameraAccumulator:
             self.kind, keys = "axisymmetric", "bhro"
         elif isinstance(cameras[0], PinholeCamera):
             self.kind, keys = "pinhole", ("K",)
+        elif isinstance(cameras[0], ParametricCamera):
+            self.kind, keys = cameras[0].model, ("params",)
         else:
             self.kind = type(cameras[0]).__name__
             self.count += cameras[0].batch_size
@@ -361,6 +371,14 @@ def camera_report(acc: CameraAccumulator, lens_px: tuple[int, int], names: tuple
                 "K": normalised_to_pixel_K(fx, fy, cx, cy, *lens_px).tolist(),
                 "D": [0.0, 0.0, 0.0, 0.0, 0.0],
             }
+        elif acc.kind in PARAM_NAMES:
+            # UCM / EUCM / double sphere: the intrinsics in normalised units and in pixels (the
+            # projection parameters alpha, beta, xi are unit-free).
+            values = dict(zip(PARAM_NAMES[acc.kind], params["params"].tolist()))
+            K = normalised_to_pixel_K(values["fx"], values["fy"], values["cx"], values["cy"], *lens_px)
+            pixels = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+            pixels.update({k: v for k, v in values.items() if k not in pixels})
+            entry[acc.kind] = {"normalised": values, "pixels": {k: float(v) for k, v in pixels.items()}}
         report["lenses"][name] = entry
     return report
 

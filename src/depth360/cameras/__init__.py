@@ -3,6 +3,8 @@
 * :class:`AxisymmetricCamera` - the paper's learnable model (Part I + the concave surface).
 * :class:`HalfSphereCamera` - the monodepth2 baseline's half-sphere model.
 * :class:`PinholeCamera` - monodepth2's pinhole model.
+* :class:`ParametricCamera` - the unified, extended unified and double-sphere fisheye models (the
+  learnable parametric baselines, as in TRI's vidar).
 * :class:`Lens` - exact calibrated lenses (equidistant, equisolid, stereographic, orthographic,
   pinhole, Kannala-Brandt / OpenCV fisheye) and :func:`axisymmetric_from_lens` to express them in
   the axisymmetric model; :func:`to_opencv_fisheye` exports a learned model back to OpenCV.
@@ -20,6 +22,12 @@ from depth360.cameras.lenses import (
     normalised_to_pixel_K,
     pixels_to_normalised_K,
 )
+from depth360.cameras.parametric import (
+    PARAM_NAMES,
+    ParametricCamera,
+    parametric_project,
+    parametric_unproject,
+)
 from depth360.cameras.pinhole import PinholeCamera
 
 __all__ = [
@@ -29,6 +37,8 @@ __all__ = [
     "HalfSphereCamera",
     "Lens",
     "OpenCVFisheye",
+    "PARAM_NAMES",
+    "ParametricCamera",
     "PinholeCamera",
     "axisymmetric_from_lens",
     "in_image",
@@ -36,6 +46,8 @@ __all__ = [
     "lenses_from_camera_json",
     "max_ray_angle_error",
     "normalised_to_pixel_K",
+    "parametric_project",
+    "parametric_unproject",
     "pixel_grid",
     "pixels_to_normalised_K",
     "ray_angle_error",

@@ -267,6 +267,18 @@ class AxisymmetricCamera(CameraModel):
             t = [x.unsqueeze(0) for x in t]
         return AxisymmetricCamera(*t, lookup=self.lookup, validate=False)
 
+    def to_vector(self) -> torch.Tensor:
+        """``(B, 2 (N + 1) + 4)``: ``b, h, r, o`` side by side (what :class:`~depth360.metrics.MeanCamera`
+        averages; the mean of valid cameras is a valid camera)."""
+        return torch.cat([self.b, self.h, self.r, self.o], dim=1)
+
+    def from_vector(self, vector: torch.Tensor) -> AxisymmetricCamera:
+        """A camera with this one's number of segments from ``(B, 2 (N + 1) + 4)`` values."""
+        n1 = self.num_segments + 1
+        check_shape("vector", vector, ("B", 2 * n1 + 4))
+        b, h, r, o = vector.split([n1, n1, 2, 2], dim=1)
+        return AxisymmetricCamera(b, h, r, o, lookup=self.lookup, validate=False)
+
     def mean(self) -> AxisymmetricCamera:
         """The mean camera of the batch (breakpoint-wise mean; stays concave and valid)."""
         t = [x.mean(dim=0, keepdim=True) for x in (self.b, self.h, self.r, self.o)]

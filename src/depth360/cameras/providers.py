@@ -7,6 +7,9 @@ parameters or buffers, so the training module and the deployable model
 
 * :class:`LearnedCamera` - the paper's f_cam: the axisymmetric model predicted per image by
   :class:`~depth360.nets.CameraHead` from the depth encoder's last features;
+* :class:`GlobalCamera` - the axisymmetric model as learnable parameters of each lens (no head);
+* :class:`GlobalParametricCamera` - a UCM, EUCM or double-sphere camera with learnable intrinsics
+  per lens (:mod:`depth360.cameras.parametric`);
 * :class:`KnownCamera` - the axisymmetric model of calibrated lenses (equal-interval b, fixed
   h, r, o: the "known" rows);
 * :class:`HalfSphere` - the monodepth2 baseline's half-sphere model;
@@ -14,8 +17,10 @@ parameters or buffers, so the training module and the deployable model
 
 :func:`camera_provider` builds the one a :class:`~depth360.config.CameraConfig` names.
 
-Fixed cameras of a horizontally mirrored sample (``flipped``) mirror their principal point; the
-learned camera sees the mirrored image and needs nothing.
+Fixed and global cameras of a horizontally mirrored sample (``flipped``) mirror their principal
+point. The learned head sees the mirrored image: under ``camera.flip_mode=image`` (the paper) its
+prediction is used as it is, under ``mirror_o`` its o_x is mirrored, so it always predicts the lens's
+own camera.
 """
 
 from __future__ import annotations
@@ -28,9 +33,22 @@ from depth360.cameras.base import CameraModel
 from depth360.cameras.half_sphere import HalfSphereCamera
 from depth360.cameras.known import axisymmetric_from_lens
 from depth360.cameras.lenses import Lens
+from depth360.cameras.parametric import PARAM_NAMES, ParametricCamera, initial_parameters
 from depth360.cameras.pinhole import PinholeCamera
 from depth360.config import LENS_NAMES, CameraConfig
-from depth360.nets.camera_head import CameraHead
+from depth360.nets.camera_head import CameraHead, flip_params
+
+
+def mirror_x(t: torch.Tensor, sign: torch.Tensor | None, column: int = 0) -> torch.Tensor:
+    """``t (B, P)`` with column ``column`` multiplied by ``sign (B, 1)`` (out of place: autograd-safe)."""
+    if sign is None:
+        return t
+    return torch.cat([t[:, :column], t[:, column : column + 1] * sign, t[:, column + 1 :]], dim=1)
+
+
+def _frozen(t: torch.Tensor, frozen: bool) -> torch.Tensor:
+    # Frozen but still in the graph (DDP expects a gradient, here zero, for every parameter).
+    return t.detach() + 0.0 * t if frozen else t
 
 
 class CameraProvider(nn.Module):
@@ -49,6 +67,9 @@ class CameraProvider(nn.Module):
 
     #: The camera is predicted from the image features (and can be flip-averaged at evaluation).
     uses_features: bool = False
+    #: Length of each camera's ``to_vector()`` (what the evaluation's mean camera averages); None:
+    #: the camera has nothing to compare with a true lens.
+    vector_size: int | None = None
 
     def __init__(self, n_lenses: int) -> None:
         super().__init__()
@@ -90,27 +111,95 @@ class LearnedCamera(CameraProvider):
     def __init__(self, cfg: CameraConfig, n_lenses: int, lens_size: tuple[int, int]) -> None:
         super().__init__(n_lenses)
         self.cfg = cfg
+        self.vector_size = 2 * (cfg.n_segments + 1) + 4
         self.head = CameraHead.for_image_size(lens_size, cfg.n_segments)
 
     def forward(self, features, batch, flipped=None, features_flip=None, intrinsics=None, frozen=False):
-        cfg = self.cfg
+        mirror_o = self.cfg.flip_mode == "mirror_o"
+        params = self.head(features)
         if features_flip is not None:
-            params = self.head.forward_flip_averaged(features, features_flip)
-        else:
-            params = self.head(features)
-        if frozen:
-            # Frozen but still in the graph (DDP expects a gradient, here zero, for every parameter).
-            params = params.detach() + 0.0 * params
-        params = params.view(batch, self.n_lenses, -1)
-        return [
-            AxisymmetricCamera.from_network(
-                params[:, lens],
-                r_range=cfg.r_range,
-                o_range=cfg.o_range,
-                slope_scale=cfg.slope_scale,
-                min_width=cfg.min_width,
-                lookup=cfg.lookup,  # type: ignore[arg-type]
+            # Under mirror_o the head predicts the lens's own camera from either image; under the
+            # paper's rule its prediction for the mirrored image is the mirrored camera.
+            other = self.head(features_flip)
+            params = 0.5 * (params + (other if mirror_o else flip_params(other)))
+        params = _frozen(params, frozen).view(batch, self.n_lenses, -1)
+        if mirror_o and flipped is not None:
+            mirrored = flip_params(params.flatten(0, 1)).view_as(params)
+            params = torch.where(flipped.view(batch, 1, 1), mirrored, params)
+        return [axisymmetric_from_network(params[:, lens], self.cfg) for lens in range(self.n_lenses)]
+
+
+def axisymmetric_from_network(params: torch.Tensor, cfg: CameraConfig) -> AxisymmetricCamera:
+    """:meth:`AxisymmetricCamera.from_network` of ``(B, 2 N + 4)`` values in (0, 1) with ``cfg``'s ranges."""
+    return AxisymmetricCamera.from_network(
+        params,
+        r_range=cfg.r_range,
+        o_range=cfg.o_range,
+        slope_scale=cfg.slope_scale,
+        min_width=cfg.min_width,
+        lookup=cfg.lookup,  # type: ignore[arg-type]
+    )
+
+
+class GlobalCamera(CameraProvider):
+    """The axisymmetric model as learnable parameters of each lens, shared by every image: ``logits
+    (L, 2 N + 4)``, through the sigmoid the head's output layout. Zero logits are the head's initial
+    (mid-range) lens. A mirrored sample mirrors o_x."""
+
+    def __init__(self, cfg: CameraConfig, n_lenses: int) -> None:
+        super().__init__(n_lenses)
+        self.cfg = cfg
+        self.vector_size = 2 * (cfg.n_segments + 1) + 4
+        self.logits = nn.Parameter(torch.zeros(n_lenses, 2 * cfg.n_segments + 4))
+
+    def forward(self, features, batch, flipped=None, features_flip=None, intrinsics=None, frozen=False):
+        params = _frozen(torch.sigmoid(self.logits), frozen)
+        sign = self.mirror_sign(flipped, batch)
+        cams = []
+        for lens in range(self.n_lenses):
+            cam = axisymmetric_from_network(params[lens : lens + 1].expand(batch, -1), self.cfg)
+            o = mirror_x(cam.o, sign)
+            cams.append(AxisymmetricCamera(cam.b, cam.h, cam.r, o, lookup=cam.lookup, validate=False))
+        return cams
+
+
+class GlobalParametricCamera(CameraProvider):
+    """A UCM, EUCM or double-sphere camera per lens with learnable intrinsics (vidar's learned
+    cameras): ``raw (L, P)``, zero at the :func:`~depth360.cameras.parametric.initial_parameters`.
+    Focal lengths and EUCM's beta are ``initial * exp(raw)`` (positive), alpha ``sigmoid(logit(0.5) +
+    raw)`` (in (0, 1)), principal point and DS's xi ``initial + raw``. A mirrored sample mirrors cx."""
+
+    def __init__(self, cfg: CameraConfig, n_lenses: int, model: str) -> None:
+        super().__init__(n_lenses)
+        if model not in PARAM_NAMES:
+            raise ValueError(
+                f"camera.model: no parametric model {model!r}; expected one of {sorted(PARAM_NAMES)}"
             )
+        self.model = model
+        self.names = PARAM_NAMES[model]
+        self.vector_size = len(self.names)
+        self.register_buffer("initial", torch.tensor(initial_parameters(model)), persistent=False)
+        self.raw = nn.Parameter(torch.zeros(n_lenses, len(self.names)))
+
+    def intrinsics(self) -> torch.Tensor:
+        """``(L, P)`` the current intrinsics of each lens."""
+        cols = []
+        for i, name in enumerate(self.names):
+            raw, init = self.raw[:, i], self.initial[i]
+            if name in ("fx", "fy", "beta"):
+                cols.append(init * torch.exp(raw))
+            elif name == "alpha":
+                cols.append(torch.sigmoid(torch.logit(init) + raw))
+            else:
+                cols.append(init + raw)
+        return torch.stack(cols, dim=1)
+
+    def forward(self, features, batch, flipped=None, features_flip=None, intrinsics=None, frozen=False):
+        params = _frozen(self.intrinsics(), frozen)
+        sign = self.mirror_sign(flipped, batch)
+        cx = self.names.index("cx")
+        return [
+            ParametricCamera(mirror_x(params[lens : lens + 1].expand(batch, -1), sign, cx), self.model)
             for lens in range(self.n_lenses)
         ]
 
@@ -127,6 +216,7 @@ class KnownCamera(CameraProvider):
             raise ValueError(f"camera.known: missing lens(es) {missing}; expected keys {list(names)}")
         cams = [axisymmetric_from_lens(Lens.from_dict(known[n]), cfg.n_segments) for n in names]
         self.lookup = cfg.lookup
+        self.vector_size = 2 * (cfg.n_segments + 1) + 4
         self.register_buffer("b", torch.cat([c.b for c in cams]), persistent=False)
         self.register_buffer("h", torch.cat([c.h for c in cams]), persistent=False)
         self.register_buffer("r", torch.cat([c.r for c in cams]), persistent=False)
@@ -137,9 +227,7 @@ class KnownCamera(CameraProvider):
         cams = []
         for lens in range(self.n_lenses):
             b, h, r = (t[lens].expand(batch, -1) for t in (self.b, self.h, self.r))
-            o = self.o[lens].expand(batch, -1).clone()
-            if sign is not None:
-                o[:, :1] = o[:, :1] * sign
+            o = mirror_x(self.o[lens].expand(batch, -1), sign)
             cams.append(AxisymmetricCamera(b, h, r, o, lookup=self.lookup, validate=False))  # type: ignore[arg-type]
         return cams
 
@@ -186,9 +274,13 @@ class Pinhole(CameraProvider):
 
 
 def camera_provider(cfg: CameraConfig, n_lenses: int, lens_size: tuple[int, int]) -> CameraProvider:
-    """The provider of ``cfg.model`` (``learned``, ``known``, ``half_sphere`` or ``pinhole``)."""
+    """The provider of ``cfg.model`` (:data:`depth360.config.CAMERA_MODELS`)."""
     if cfg.model == "learned":
         return LearnedCamera(cfg, n_lenses, lens_size)
+    if cfg.model == "learned_global":
+        return GlobalCamera(cfg, n_lenses)
+    if cfg.model.startswith("learned_"):
+        return GlobalParametricCamera(cfg, n_lenses, cfg.model.removeprefix("learned_"))
     if cfg.model == "known":
         return KnownCamera(cfg, n_lenses)
     if cfg.model == "half_sphere":
@@ -198,6 +290,8 @@ def camera_provider(cfg: CameraConfig, n_lenses: int, lens_size: tuple[int, int]
 
 __all__ = [
     "CameraProvider",
+    "GlobalCamera",
+    "GlobalParametricCamera",
     "HalfSphere",
     "KnownCamera",
     "LearnedCamera",

@@ -41,3 +41,6 @@ report:
   eval_set: sim
   order: null
   paper: null
+  # A labelled variant of the experiment (e.g. the camera of the lens-recovery study: `report.variant=ucm`):
+  # the collector gives it a row of its own, `<experiment>[<variant>]`.
+  variant: null

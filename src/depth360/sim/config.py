@@ -48,6 +48,27 @@ def base_config() -> DictConfig:
     return cfg
 
 
+def preset_layers(preset: str, _seen: tuple[str, ...] = ()) -> list[tuple[str, DictConfig]]:
+    """The preset's file and the presets it starts from (its Hydra ``defaults`` list: other presets and
+    ``_self_``), in merge order, as ``(name, config)``."""
+    if preset in _seen:
+        raise ValueError(f"preset {preset}: its defaults include itself ({' -> '.join((*_seen, preset))})")
+    if preset not in presets():
+        where = f" (in the defaults of preset {_seen[-1]})" if _seen else ""
+        raise ValueError(f"preset: expected one of {presets()}, got {preset!r}{where}")
+    cfg = OmegaConf.load(CONF_DIR / "preset" / f"{preset}.yaml")
+    defaults = list(cfg.pop("defaults", None) or ["_self_"])
+    if "_self_" not in defaults:
+        defaults.append("_self_")
+    layers: list[tuple[str, DictConfig]] = []
+    for entry in defaults:
+        if entry == "_self_":
+            layers.append((preset, cfg))
+        else:
+            layers += preset_layers(str(entry), (*_seen, preset))
+    return layers
+
+
 def compose(preset: str = "default", overrides: dict[str, Any] | None = None) -> DictConfig:
     """Base config + preset + overrides (dotted keys such as ``"domains.real.frames"`` or nested dicts).
 
@@ -58,8 +79,9 @@ def compose(preset: str = "default", overrides: dict[str, Any] | None = None) ->
     if preset not in names:
         raise ValueError(f"preset: expected one of {names}, got {preset!r}")
     cfg = base_config()
-    check_keys(OmegaConf.load(CONF_DIR / "preset" / f"{preset}.yaml"), cfg, where=f"preset {preset}")
-    cfg = OmegaConf.merge(cfg, OmegaConf.load(CONF_DIR / "preset" / f"{preset}.yaml"))
+    for name, layer in preset_layers(preset):
+        check_keys(layer, cfg, where=f"preset {name}")
+        cfg = OmegaConf.merge(cfg, layer)
     for key, value in (overrides or {}).items():
         if OmegaConf.select(cfg, key, default="__missing__") == "__missing__":
             raise ValueError(

@@ -6,7 +6,11 @@ module evaluates J_bimg on simulator sequences with the true lens and the refere
 structure), a constant per image (no learning), so a setting (resolution, frame gap, reflection,
 auto-masking) can be chosen where the objective rewards structure before anything is trained.
 
-``python scripts/jbimg_landscape.py`` prints the table of docs/ladder.md.
+The same for the lens (:func:`lens_landscape`): J_bimg with the true geometry for the true lens and
+perturbed ones, the ranges held at GT (a wrong lens then puts the points in the wrong directions), so a
+setting can be checked to pin the lens before it is learned jointly (docs/lens.md).
+
+``python scripts/jbimg_landscape.py [--lens]`` prints the tables of docs/ladder.md and docs/lens.md.
 """
 
 from __future__ import annotations
@@ -17,8 +21,9 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
-from depth360.cameras import Lens, axisymmetric_from_lens
+from depth360.cameras import AxisymmetricCamera, Lens, axisymmetric_from_lens
 from depth360.losses import blended_image_loss
+from depth360.metrics import camera_errors
 
 #: The depth maps compared, each a function of the GT Z-depth and GT range (see :func:`depth_variants`).
 VARIANTS = ("gt", "gt_x0.5", "gt_x2", "gt_blurred", "constant")
@@ -69,23 +74,31 @@ def depth_variants(z: torch.Tensor, rng: torch.Tensor, valid: torch.Tensor) -> d
 
 def j_bimg(
     batch: dict[str, torch.Tensor],
-    lenses: Sequence[Lens],
-    z: torch.Tensor,
+    lenses: Sequence[Lens] | Sequence[AxisymmetricCamera],
+    z: torch.Tensor | None = None,
     *,
     automask: bool = False,
     n_segments: int = 32,
     warp=None,
+    ranges: torch.Tensor | None = None,
 ) -> float:
     """J_bimg (blended, both lenses, scale 0) of Z-depth maps ``z (B, L, 1, h, w)`` of the batch's
-    targets, with the true lenses and the batch's reference motion ``T_ref``. ``warp``: a
-    :class:`~depth360.module.Depth360Module` of the lens size whose warps to use (made if None)."""
-    b, n, _, h, w = z.shape
+    targets - or of ``ranges`` (distance along each pixel's ray) - with the true lenses (or one
+    single-camera :class:`AxisymmetricCamera` per lens) and the batch's reference motion ``T_ref``.
+    ``warp``: a :class:`~depth360.module.Depth360Module` of the lens size whose warps to use (made if
+    None)."""
+    if (z is None) == (ranges is None):
+        raise ValueError("j_bimg: give exactly one of z (Z-depth) and ranges")
+    b, n, _, h, w = (z if z is not None else ranges).shape
     if warp is None:
         warp = _warp_module((h, w))
-    cams = [axisymmetric_from_lens(lens, n_segments) for lens in lenses]
+    cams = [axisymmetric_from_lens(c, n_segments) if isinstance(c, Lens) else c for c in lenses]
     cams = [type(c)(c.b.expand(b, -1), c.h.expand(b, -1), c.r.expand(b, -1), c.o.expand(b, -1)) for c in cams]
     rays = [c.rays(h, w) for c in cams]
-    points = [rays[a][0] * z[:, a] for a in range(n)]
+    if ranges is not None:
+        points = [rays[a][0] / rays[a][0].norm(dim=1, keepdim=True) * ranges[:, a] for a in range(n)]
+    else:
+        points = [rays[a][0] * z[:, a] for a in range(n)]
     with torch.no_grad():
         recon, valid = warp.reconstructions(points, cams, batch["T_ref"], batch["sources"], batch["mask"])
         total = 0.0
@@ -110,6 +123,39 @@ def landscape(
     variants = depth_variants(batch["depth"], batch["range"], valid)
     warp = _warp_module(tuple(batch["depth"].shape[-2:]))
     return {k: j_bimg(batch, lenses, v, automask=automask, warp=warp) for k, v in variants.items()}
+
+
+def lens_variants(lenses: Sequence[Lens], n_segments: int = 32) -> dict[str, list[AxisymmetricCamera]]:
+    """Axisymmetric cameras per lens: the true lens, the learned camera's start (the head's mid-range
+    output, about 7.6 degrees off on the simulator's lens), and the true lens with Part I's scale r
+    (field of view) off by 1 % and 3 %, the optical axis o off by 0.03, the surface heights off by 10 %."""
+    true = [axisymmetric_from_lens(lens, n_segments) for lens in lenses]
+    start = AxisymmetricCamera.from_network(torch.full((1, 2 * n_segments + 4), 0.5))
+
+    def changed(c: AxisymmetricCamera, r: float = 1.0, o: tuple[float, float] = (0.0, 0.0), h: float = 1.0):
+        return AxisymmetricCamera(c.b, c.h * h, c.r * r, c.o + torch.tensor([o]), validate=False)
+
+    return {
+        "true": true,
+        "start": [start for _ in lenses],
+        "r x0.99": [changed(c, r=0.99) for c in true],
+        "r x1.03": [changed(c, r=1.03) for c in true],
+        "o_x +0.03": [changed(c, o=(0.03, 0.0)) for c in true],
+        "h x1.1": [changed(c, h=1.1) for c in true],
+    }
+
+
+def lens_landscape(
+    batch: dict[str, torch.Tensor], lenses: Sequence[Lens], *, automask: bool = True
+) -> dict[str, tuple[float, float]]:
+    """``{variant: (J_bimg, median ray-angle error in degrees of the worse lens)}`` for every camera of
+    :func:`lens_variants`, the GT ranges held fixed (and the reference pose)."""
+    warp = _warp_module(tuple(batch["range"].shape[-2:]))
+    out = {}
+    for name, cams in lens_variants(lenses).items():
+        err = max(camera_errors(c, lens, 128)["ray_err_median_deg"] for c, lens in zip(cams, lenses))
+        out[name] = (j_bimg(batch, cams, ranges=batch["range"], automask=automask, warp=warp), err)
+    return out
 
 
 def _warp_module(lens_size: tuple[int, int]):
