@@ -478,3 +478,55 @@ def test_parametric_models_fit_the_simulators_fisheye(model, bound):
     assert float(err[mask].median()) < bound
     fx, fy, cx, cy = prov.intrinsics()[0, :4].tolist()
     assert cx == pytest.approx(0.02, abs=2e-3) and cy == pytest.approx(-0.015, abs=2e-3)
+
+
+def _kalibr_project(model: str, intrinsics: list[float], p: np.ndarray) -> np.ndarray:
+    """Kalibr's / basalt's published projections (pixels), written independently of depth360's."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    if model == "ds":
+        xi, alpha, fu, fv, pu, pv = intrinsics
+        d1 = np.sqrt(x * x + y * y + z * z)
+        d2 = np.sqrt(x * x + y * y + (xi * d1 + z) ** 2)
+        den = alpha * d2 + (1 - alpha) * (xi * d1 + z)
+    elif model == "eucm":
+        alpha, beta, fu, fv, pu, pv = intrinsics
+        den = alpha * np.sqrt(beta * (x * x + y * y) + z * z) + (1 - alpha) * z
+    else:  # omni (Mei)
+        xi, fu, fv, pu, pv = intrinsics
+        den = z + xi * np.sqrt(x * x + y * y + z * z)
+    return np.stack([fu * x / den + pu, fv * y / den + pv], axis=1)
+
+
+@pytest.mark.parametrize(
+    ("model", "fit_model", "bound_px"), [("ds", "ds", 0.6), ("eucm", "eucm", 0.2), ("omni", "ucm", 0.6)]
+)
+def test_kalibr_export_projects_the_lens_rays_onto_their_pixels(model, fit_model, bound_px):
+    """A parametric fit of the simulator's off-centre equidistant lens, exported as a Kalibr camera at
+    128 px: Kalibr's own projection formula (parameter order, Mei's xi for UCM, pixel centres at
+    integers) takes each pixel's true ray back to that pixel."""
+    from depth360.cameras.export import fit_parametric, kalibr_camera
+
+    lens = Lens.from_dict(
+        {"family": "equidistant", "fx": 0.5911, "fy": 0.5911, "cx": 0.02, "cy": -0.015, "fov_deg": 190.0}
+    )
+    fit = fit_parametric(axisymmetric_from_lens(lens, 32), fit_model)
+    assert fit.median_error_deg < 0.2 and fit.max_error_deg < 0.5
+    cam = kalibr_camera(fit, (128, 128), model, "/front")
+    assert cam["camera_model"] == model and cam["resolution"] == [128, 128]
+    assert cam["max_ray_angle_error_deg"] == fit.max_error_deg
+    rays, ok = lens_rays(lens, 128, 128)
+    seen = (ok & (rays[..., 2] > 0.05)).reshape(-1).numpy()
+    px = ((pixel_grid(128, 128, dtype=torch.float64) + 1) * 64 - 0.5).reshape(-1, 2).numpy()[seen]
+    proj = _kalibr_project(model, cam["intrinsics"], rays.reshape(-1, 3).numpy()[seen])
+    err = np.linalg.norm(proj - px, axis=1)
+    assert np.median(err) < bound_px / 3 and err.max() < bound_px, (np.median(err), err.max())
+    # A wrong parameter order is caught: swapping the first two intrinsics moves pixels far.
+    swapped = [cam["intrinsics"][1], cam["intrinsics"][0], *cam["intrinsics"][2:]]
+    assert (
+        np.median(
+            np.linalg.norm(_kalibr_project(model, swapped, rays.reshape(-1, 3).numpy()[seen]) - px, axis=1)
+        )
+        > 1.0
+    )
+    with pytest.raises(ValueError, match="expected a"):
+        kalibr_camera(fit, (128, 128), "eucm" if model != "eucm" else "ds", "/front")

@@ -134,7 +134,17 @@ def test_wandb_offline_run_has_losses_lr_panels_config_and_table(sim_cache, tmp_
     for r in rows:
         if "panels/input" not in r:
             continue
-        assert {k.split("/", 1)[1] for k in r if k.startswith("panels/")} == PANELS
+        assert {k.split("/", 1)[1] for k in r if k.startswith("panels/")} == PANELS | {"point_cloud"}
+        # The fused 360-degree cloud as a W&B 3D object: points ahead of the camera (front lens) and
+        # behind it (back lens), coloured.
+        cloud_media = r["panels/point_cloud"]
+        assert cloud_media["_type"] == "object3D-file"
+        cloud_file = run_dir / "files" / cloud_media["path"]
+        cloud = np.asarray(json.loads(cloud_file.read_text()), dtype=np.float64)
+        assert cloud.ndim == 2 and cloud.shape[1] == 6 and len(cloud) > 1000 and np.isfinite(cloud).all()
+        assert (cloud[:, 3:] >= 0).all() and (cloud[:, 3:] <= 255).all() and cloud[:, 3:].std() > 0
+        l_cam = 0.12  # the simulator's rig (conf/sim/config.yaml)
+        assert (cloud[:, 0] > l_cam).mean() > 0.3 and (cloud[:, 0] < l_cam).mean() > 0.3
         for name in PANELS:
             media = r[f"panels/{name}"]
             assert media["_type"] == "image-file"
@@ -221,7 +231,7 @@ def test_panels_log_on_global_rank_zero_only(step, tmp_path):
         model._trainer = None
     assert len(calls) == 1
     metrics, logged_step = calls[0]
-    assert {k.split("/", 1)[1] for k in metrics} == PANELS and logged_step == 0
+    assert {k.split("/", 1)[1] for k in metrics} == PANELS | {"point_cloud"} and logged_step == 0
 
 
 def test_panel_content(step):

@@ -17,15 +17,15 @@ import cv2
 import numpy as np
 import pytest
 import torch
+import yaml
 from helpers_tools import TINY_DATA, compose_tool, trained_checkpoint
 
 from depth360.cameras import AxisymmetricCamera, Lens, axisymmetric_from_lens, pixel_grid, uv_to_pixel_index
 from depth360.data.io import DataError
-from depth360.geometry import CameraRig
+from depth360.geometry import CameraRig, robot_frame_points
 from depth360.inference import Depth360Deploy, load_model, output_differences, reference_outputs
 from depth360.io_ply import read_ply, write_ply
 from depth360.metrics import format_table
-from depth360.predict import robot_frame_points
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL = 1e-4
@@ -131,24 +131,46 @@ def _lens_cameras(camera_json: dict) -> list[AxisymmetricCamera]:
     return cams
 
 
-def test_predict_image_writes_depth_points_and_camera(trained, predicted_image, sim_cache):
+def test_predict_image_writes_depth_points_and_camera(trained, predicted_image, frames, sim_cache):
     out, summary = predicted_image
     assert summary["frames"] == 1 and summary["skipped"] == []
     assert summary["mask"].endswith("mask.png")  # the training data's mask, found from the checkpoint
+    # Every output at the input's size (32 x 64: two 32 px lenses), not the network's (64 px lenses).
     depth = np.load(out / "depth" / "000000.npy")
-    assert depth.shape == (64, 128) and depth.dtype == np.float32  # model lens size 64, front | back
-    vis = cv2.imread(str(out / "depth" / "000000.png"))
-    assert vis.shape == (64, 128, 3)
-    assert (vis[~np.isfinite(depth)] == 0).all() and vis[np.isfinite(depth)].any()
+    assert depth.shape == (32, 64) and depth.dtype == np.float32
+    colour = cv2.imread(str(out / "depth" / "000000.png"))
+    assert colour.shape == (32, 64, 3)
+    assert (colour[~np.isfinite(depth)] == 0).all() and colour[np.isfinite(depth)].any()
+    side = cv2.imread(str(out / "vis" / "000000.png"))
+    assert side.shape == (32, 128, 3)
+    np.testing.assert_array_equal(side[:, 64:], colour)
+    np.testing.assert_array_equal(side[:, :64], cv2.imread(str(frames[0])))
+    # The mask PNG says which pixels have a prediction: exactly the finite ones of the .npy.
+    valid = cv2.imread(str(out / "mask" / "000000.png"), cv2.IMREAD_GRAYSCALE)
+    assert valid.shape == (32, 64) and set(np.unique(valid)) <= {0, 255}
+    np.testing.assert_array_equal(valid == 255, np.isfinite(depth))
     # Masked pixels (the robot body, outside the image circle) are NaN.
     mask = cv2.imread(str(sim_cache / "sim-tiny" / "gs" / "mask.png"), cv2.IMREAD_GRAYSCALE) >= 128
-    big = cv2.resize(mask.astype(np.float32), (128, 64), interpolation=cv2.INTER_AREA) >= 0.999
+    big = cv2.resize(mask.astype(np.float32), (64, 32), interpolation=cv2.INTER_AREA) >= 0.999
     assert np.isnan(depth[~big]).all() and np.isfinite(depth).sum() > 0.3 * depth.size
     cam = json.loads((out / "camera.json").read_text())
     assert cam["frames"] == 1 and cam["image_height"] == 32 and cam["image_width"] == 32
     for name in ("front", "back"):
         ocv = cam["lenses"][name]["opencv_fisheye"]
         assert np.asarray(ocv["K"]).shape == (3, 3) and len(ocv["D"]) == 4 and ocv["max_error_deg"] >= 0
+        assert set(cam["lenses"][name]["parametric_fits"]) == {"ds", "eucm", "ucm"}
+    # Kalibr camchains: cam0 front, cam1 back with the rig's back-from-front transform; errors reported.
+    rig = load_model(trained.ckpt).rig
+    T_bf = rig.T_rb(dtype=torch.float64) @ torch.linalg.inv(rig.T_rf(dtype=torch.float64))
+    for model, n_intrinsics in (("ds", 6), ("eucm", 6), ("omni", 5), ("equidistant", 4)):
+        chain = yaml.safe_load((out / f"camchain_{model}.yaml").read_text())
+        assert set(chain) == {"cam0", "cam1"} and "T_cn_cnm1" not in chain["cam0"]
+        assert len(chain["cam0"]["intrinsics"]) == n_intrinsics and chain["cam1"]["resolution"] == [32, 32]
+        np.testing.assert_allclose(chain["cam1"]["T_cn_cnm1"], T_bf.numpy(), atol=1e-9)
+        assert chain["cam0"]["max_ray_angle_error_deg"] >= 0
+        if model != "equidistant":
+            fit = cam["lenses"]["front"]["parametric_fits"][{"omni": "ucm"}.get(model, model)]
+            assert chain["cam0"]["max_ray_angle_error_deg"] == pytest.approx(fit["max_error_deg"])
 
 
 def test_point_cloud_lies_at_the_predicted_depth_along_the_lens_rays(trained, predicted_image):
@@ -175,10 +197,11 @@ def test_point_cloud_lies_at_the_predicted_depth_along_the_lens_rays(trained, pr
         assert (p[2] > 0).all()
         uv, valid = cams[lens].project_points(p.T.unsqueeze(0))
         assert bool(valid.all())
-        col, row = uv_to_pixel_index(uv[0], 64, 64).unbind(-1)
-        z_pred = torch.from_numpy(depth[:, 64 * lens : 64 * (lens + 1)].astype(np.float64))[row, col]
+        s = depth.shape[0]  # lens size of the outputs (the input's)
+        col, row = uv_to_pixel_index(uv[0], s, s).unbind(-1)
+        z_pred = torch.from_numpy(depth[:, s * lens : s * (lens + 1)].astype(np.float64))[row, col]
         np.testing.assert_allclose(z_pred.numpy(), p[2].numpy(), rtol=1e-4)
-        assert int(sel.sum()) == int(np.isfinite(depth[:, 64 * lens : 64 * (lens + 1)]).sum())
+        assert int(sel.sum()) == int(np.isfinite(depth[:, s * lens : s * (lens + 1)]).sum())
 
 
 def test_opencv_export_agrees_with_the_model_rays(predicted_image):
@@ -248,9 +271,118 @@ def test_predict_video(trained, frames, tmp_path):
     assert summary["kind"] == "video" and summary["frames"] == 5 and summary["skipped"] == []
     names = sorted(p.stem for p in (out / "depth").glob("*.npy"))
     assert names == [f"run_{i:06d}" for i in range(5)]
-    assert not list((out / "depth").glob("*.png"))
-    assert all(np.load(out / "depth" / f"{n}.npy").shape == (64, 128) for n in names)
+    assert not list((out / "depth").glob("*.png")) and not (out / "vis").exists()
+    assert all(np.load(out / "depth" / f"{n}.npy").shape == (32, 64) for n in names)
     assert len(list((out / "points").glob("*.ply"))) == 5
+    # The input | depth video: one frame per input frame, at the input's rate.
+    assert summary["files"] == [str(out / "depth.mp4")]
+    cap = cv2.VideoCapture(str(out / "depth.mp4"))
+    assert cap.get(cv2.CAP_PROP_FPS) == pytest.approx(5.0)
+    shown = []
+    while True:
+        ok, image = cap.read()
+        if not ok:
+            break
+        shown.append(image)
+    cap.release()
+    assert len(shown) == 5 and shown[0].shape == (32, 128, 3)
+
+
+def _average_ranks(x: np.ndarray) -> np.ndarray:
+    _, inverse, counts = np.unique(x, return_inverse=True, return_counts=True)
+    ends = np.cumsum(counts)
+    return ((ends - counts + ends - 1) / 2.0)[inverse]
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(_average_ranks(a), _average_ranks(b))[0, 1])
+
+
+def _magma_index(rgb: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` uint8 RGB of the magma colour map -> its index 0..255 (nearest colour)."""
+    lut = cv2.applyColorMap(np.arange(256, dtype=np.uint8)[:, None], cv2.COLORMAP_MAGMA)[:, 0, ::-1]
+    dist = ((rgb[:, None, :].astype(np.int32) - lut[None].astype(np.int32)) ** 2).sum(-1)
+    return dist.argmin(1)
+
+
+def test_depth_colour_follows_the_gt_range_of_a_simulator_frame(sim_cache):
+    """Fed the GT depth of a simulator frame, the colour image shows the scene: its colour (magma index,
+    near bright) is rank-correlated with the GT range at >= 0.8 in magnitude; no-depth pixels are black.
+    Inverse Z-depth normalised over the image (the old picture) loses the scene to the fisheye rim."""
+    from depth360.data.io import read_camera_json, read_depth
+    from depth360.data.transforms import range_per_z
+    from depth360.predict import colorize_range
+
+    pairs = sim_cache / "sim-tiny" / "pairs" / "test_000"
+    z = read_depth(pairs / "depth" / "000000.png")
+    factor = range_per_z(read_camera_json(pairs / "camera.json"), z.shape, 2)
+    rng, valid = z * factor, (z > 0) & (factor > 0)
+    colour = colorize_range(rng, valid)
+    assert colour.shape == (*z.shape, 3) and (colour[~valid] == 0).all()
+    index = _magma_index(colour[valid])
+    assert _spearman(index, rng[valid]) <= -0.8
+    assert np.ptp(index) > 200  # the percentile range spans the colour map
+    with pytest.raises(ValueError, match="percentiles"):
+        colorize_range(rng, valid, (50.0, 10.0))
+
+
+def test_depth_at_size_keeps_the_range_along_the_rays():
+    """Resampling a prediction to the input size interpolates range, not Z: a constant range stays
+    constant at every valid output pixel (Z falls towards the rim), invalid pixels never bleed in,
+    outputs stay inside the camera's view, and the same size is the identity."""
+    from depth360.inference import depth_at_size
+
+    cam = axisymmetric_from_lens(Lens.from_fov("equidistant", 190.0, circle_radius=0.95), 32)
+    rays, in_view = cam.rays(16, 16)
+    z = (2.0 / rays.norm(dim=1, keepdim=True)).unsqueeze(1)  # (1, 1, 1, 16, 16): range 2 m
+    valid = in_view.unsqueeze(1).clone()
+    valid[..., :8] = False  # the left half has no prediction
+    z = torch.where(valid, z, torch.full_like(z, 1e3))
+    out, ok = depth_at_size(z, valid, [cam], (48, 48))
+    assert out.shape == (1, 1, 1, 48, 48) and ok.dtype == torch.bool
+    rays_out, view_out = cam.rays(48, 48)
+    assert bool((ok[:, 0] <= view_out).all()) and not bool(ok[..., :20].any()) and int(ok.sum()) > 300
+    rng = (out[:, 0] * rays_out.norm(dim=1, keepdim=True))[ok[:, 0]]
+    torch.testing.assert_close(rng, torch.full_like(rng, 2.0), rtol=1e-4, atol=1e-4)
+    same, same_ok = depth_at_size(z, valid, [cam], (16, 16))
+    assert torch.equal(same_ok, valid) and torch.equal(same[valid], z[valid])
+    with pytest.raises(ValueError, match="cameras"):
+        depth_at_size(z, valid, [cam, cam], (48, 48))
+
+
+def test_predict_writes_a_rerun_recording_of_a_video(trained, sim_cache, tmp_path):
+    """A 20-frame simulator video with write.rerun=true: recording.rrd loads with the Rerun SDK and holds,
+    on the frame timeline, both lenses' images and depth, the fused point cloud under the robot's pose
+    and the trajectory, one entry per frame."""
+    from rerun.chunk import RrdReader
+
+    files = sorted((sim_cache / "sim-tiny" / "gs").glob("*/images/*.jpg"))[:20]
+    assert len(files) == 20
+    video = tmp_path / "walk.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 32))
+    for f in files:
+        writer.write(cv2.resize(cv2.imread(str(f)), (64, 32), interpolation=cv2.INTER_AREA))
+    writer.release()
+    out = tmp_path / "out"
+    summary = _predict(trained, video, out, "write.rerun=true", "write.ply=false", "batch_size=8")
+    assert summary["frames"] == 20 and str(out / "recording.rrd") in summary["files"]
+    store = RrdReader(out / "recording.rrd").store()
+    paths = set(store.schema().entity_paths())
+    for entity in (
+        "/images/front",
+        "/images/back",
+        "/images/front/depth",
+        "/images/back/depth",
+        "/world/robot",
+        "/world/robot/points",
+        "/world/trajectory",
+    ):
+        assert entity in paths, (entity, sorted(paths))
+    rows: dict[str, int] = {}  # the summary lists one line per chunk
+    for line in store.summary().splitlines():
+        if "rows=" in line:
+            rows[line.split()[0]] = rows.get(line.split()[0], 0) + int(line.split("rows=")[1].split()[0])
+    assert rows["/world/robot/points"] == 20 and rows["/images/front/depth"] == 20
 
 
 def test_robot_frame_points_of_a_constant_depth():
@@ -450,7 +582,7 @@ def test_single_lens_pinhole_model_takes_single_images(tmp_path):
     summary = run(compose_tool("predict", [f"ckpt={ckpt}", f"input={image}", f"out={out}", "progress=false"]))
     assert summary["frames"] == 1 and summary["mask"] is None
     depth = np.load(out / "depth" / "street.npy")
-    assert depth.shape == (64, 192) and np.isfinite(depth).all()
+    assert depth.shape == (128, 384) and np.isfinite(depth).all()  # the input's size, not the network's
     points, _ = read_ply(out / "points" / "street.ply")
     assert len(points) == depth.size and (points[:, 0] > model.rig.l_cam).all()
     cam = json.loads((out / "camera.json").read_text())

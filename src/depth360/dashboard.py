@@ -17,7 +17,9 @@ The loss terms (``train/J_*``), the learning rate (LearningRateMonitor) and the 
     frame -, grey: auto-masking's identity, black: outside M);
   - ``panels/footprint``: the floor GT points of J_fcl (mask M_f, green) over the input;
   - ``panels/camera``: the camera of each lens: the projection surface z(w) and the ray angle
-    along the image's centre row, against the true lens where the dataset knows it (dashed).
+    along the image's centre row, against the true lens where the dataset knows it (dashed);
+  - ``panels/point_cloud``: a ``wandb.Object3D``, the sample's fused 360-degree point cloud in the robot
+    frame (both lenses' predicted depth through their predicted cameras, coloured, inside M).
 
 * :func:`log_results_table`: the final metrics as ``wandb.Table`` s, and :func:`finish_wandb_run`
   (both called at the end of a run by :func:`depth360.results.write_results`).
@@ -278,6 +280,38 @@ def training_panels(
     return panels
 
 
+def training_point_cloud(
+    module, batch: Mapping, extras: Mapping, max_points: int = 20000
+) -> np.ndarray | None:
+    """``(N, 6)`` float32 ``x, y, z, r, g, b`` (robot frame, metres; colours 0..255) of the first real
+    sample: every lens's predicted depth back-projected with its predicted camera (the fused 360-degree
+    cloud of ``depth360.predict``), inside the mask; None without depth or cameras in ``extras``."""
+    if "disp" not in extras or not extras.get("cameras"):
+        return None
+    from depth360.geometry import robot_frame_points
+
+    real = batch["real"]
+    target, mask = real["target"], real["mask"]  # (B, L, 3, h, w), (B, L, 1, h, w)
+    b, n = target.shape[:2]
+    with torch.no_grad():
+        depth = module.depth_at_input_size(extras["disp"].detach()).view(b, n, 1, *target.shape[-2:])
+        cameras = extras["cameras"]
+        z = torch.stack(
+            [module.z_depth(depth[:, a], cameras[a].rays(*target.shape[-2:])[0].detach()) for a in range(n)],
+            1,
+        )
+        T_r = [module.T_rf, module.T_rb][:n]
+        points, in_view = robot_frame_points(z, [c for c in cameras], T_r)
+    keep = (in_view[0] & mask[0].bool()).squeeze(1)  # (L, h, w)
+    xyz = points[0].detach().permute(0, 2, 3, 1)[keep].float().cpu().numpy()
+    rgb = (target[0].detach().permute(0, 2, 3, 1)[keep].clamp(0, 1) * 255.0).float().cpu().numpy()
+    cloud = np.concatenate([xyz, rgb], axis=1)
+    cloud = cloud[np.isfinite(cloud).all(axis=1)]
+    if len(cloud) > max_points:
+        cloud = cloud[np.linspace(0, len(cloud) - 1, max_points).astype(np.int64)]
+    return cloud.astype(np.float32)
+
+
 def log_training_panels(
     module, batch: Mapping, extras: Mapping, cache: dict | None = None, step: int | None = None
 ) -> None:
@@ -289,10 +323,11 @@ def log_training_panels(
     import wandb
 
     panels = training_panels(module, batch, extras, cache)
-    logger.log_metrics(
-        {k: wandb.Image(img, caption=cap) for k, (img, cap) in panels.items()},
-        step=module.global_step if step is None else step,
-    )
+    media: dict[str, Any] = {k: wandb.Image(img, caption=cap) for k, (img, cap) in panels.items()}
+    cloud = training_point_cloud(module, batch, extras)
+    if cloud is not None and len(cloud):
+        media["panels/point_cloud"] = wandb.Object3D(cloud)
+    logger.log_metrics(media, step=module.global_step if step is None else step)
 
 
 class DashboardPanels(L.Callback):

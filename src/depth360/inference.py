@@ -17,11 +17,12 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import nn
 
 from depth360 import CONF_DIR
-from depth360.cameras import AxisymmetricCamera, ParametricCamera, PinholeCamera
+from depth360.cameras import AxisymmetricCamera, CameraModel, ParametricCamera, PinholeCamera
 from depth360.data.io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, DataError
 from depth360.data.transforms import lens_stack, resize_image, split_lenses, to_chw
 from depth360.module import Depth360Module
@@ -159,12 +160,65 @@ def spherical_to_lenses(image: np.ndarray, model: Depth360Module) -> torch.Tenso
     return lens_stack(image, n, (h, w), "image")
 
 
-def mask_to_lenses(mask: np.ndarray, model: Depth360Module) -> torch.Tensor:
-    """``(H, W)`` bool mask of the spherical image -> ``(L, 1, h, w)`` bool (conservative resampling)."""
-    n, (h, w) = model.n_lenses, model.lens_size
-    if mask.shape[1] % n:
-        mask = resize_image(mask.astype(np.float32), (mask.shape[0], n * w)) >= 0.999
-    return lens_stack(mask, n, (h, w), "mask")
+def mask_to_lenses(mask: np.ndarray, n_lenses: int, size: tuple[int, int]) -> torch.Tensor:
+    """``(H, W)`` bool mask of the spherical image -> ``(L, 1, h, w)`` bool at lens size ``size``
+    (conservative resampling)."""
+    h, w = size
+    if mask.shape[1] % n_lenses:
+        mask = resize_image(mask.astype(np.float32), (mask.shape[0], n_lenses * w)) >= 0.999
+    return lens_stack(mask, n_lenses, (h, w), "mask")
+
+
+def spherical_to_lens_images(image: np.ndarray, n_lenses: int) -> torch.Tensor:
+    """``(H, W, C)`` side-by-side array -> ``(L, C, H, W / L)`` at the input's own size (a width that
+    does not divide is area-resampled to the nearest one that does)."""
+    if image.shape[1] % n_lenses:
+        width = max(n_lenses, round(image.shape[1] / n_lenses) * n_lenses)
+        image = resize_image(image, (image.shape[0], width))
+    return torch.stack([to_chw(x) for x in split_lenses(image, n_lenses)])
+
+
+def depth_at_size(
+    depth: torch.Tensor, valid: torch.Tensor, cameras: list[CameraModel], size: tuple[int, int]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Z-depth predicted at the network's lens size, resampled to another lens size.
+
+    Z is not a quantity to interpolate near a fisheye's rim (it falls to 0 at 90 degrees from the axis),
+    so the range (distance along each pixel's ray) is resampled, weighted by the valid pixels so that no
+    invalid value bleeds in, and turned back into Z along the rays of the output pixels: the camera
+    models work in normalised image units, so each lens's rays are exact at any size.
+
+    Args:
+        depth: ``(B, L, 1, h, w)`` Z-depth.
+        valid: ``(B, L, 1, h, w)`` bool: pixels with a prediction (in the lens's view, in the mask).
+        cameras: per lens, its batch of ``B`` cameras.
+        size: ``(H, W)`` of one output lens image.
+
+    Returns:
+        depth ``(B, L, 1, H, W)`` (0 where invalid) and valid ``(B, L, 1, H, W)`` bool: in the camera's
+        view at the output pixel and covered by valid input pixels for at least half its weight.
+    """
+    b, n, _, h, w = depth.shape
+    if valid.shape != depth.shape:
+        raise ValueError(f"valid: expected the shape of depth {tuple(depth.shape)}, got {tuple(valid.shape)}")
+    if len(cameras) != n:
+        raise ValueError(f"cameras: expected one per lens ({n}), got {len(cameras)}")
+    size = (int(size[0]), int(size[1]))
+    if size == (h, w):
+        return torch.where(valid, depth, torch.zeros_like(depth)), valid
+    out_depth, out_valid = [], []
+    for lens in range(n):
+        rays, _ = cameras[lens].rays(h, w)
+        weight = valid[:, lens].to(depth.dtype)
+        rng = torch.where(valid[:, lens], depth[:, lens] * rays.norm(dim=1, keepdim=True), 0.0)
+        num = F.interpolate(rng * weight, size=size, mode="bilinear", align_corners=False, antialias=True)
+        den = F.interpolate(weight, size=size, mode="bilinear", align_corners=False, antialias=True)
+        rays_out, in_view = cameras[lens].rays(*size)
+        ok = in_view & (den >= 0.5)
+        z = num / den.clamp_min(1e-6) / rays_out.norm(dim=1, keepdim=True)
+        out_depth.append(torch.where(ok, z, torch.zeros_like(z)))
+        out_valid.append(ok)
+    return torch.stack(out_depth, 1), torch.stack(out_valid, 1)
 
 
 def lenses_to_spherical(x: torch.Tensor) -> torch.Tensor:

@@ -10,7 +10,7 @@ task_name: predict
 ckpt: ???
 # An image, a folder of images or a video (spherical front | back frames of the model's aspect ratio).
 input: ???
-# Output folder (depth/, points/, camera.json, camera_opencv.yaml, summary.json).
+# Output folder (depth/, mask/, vis/, points/, camera.json, camera_opencv.yaml, summary.json).
 out: ???
 # Mask M (spherical 8-bit PNG, 255 = valid); null: the mask.png of the checkpoint's training data.
 mask: null
@@ -26,12 +26,22 @@ frame_step: 1
 max_frames: null
 # A frame that cannot be read (folders, videos): skip (reported, counted) or raise.
 on_error: skip
-# What to write per frame; `camera` writes the run's mean camera once.
+# What to write per frame, at the input's resolution: depth/<name>.npy (Z, metres), depth/<name>.png
+# (colour of log range) and vis/<name>.png (input | depth), mask/<name>.png (255 = a prediction),
+# points/<name>.ply; `camera` writes the run's mean camera once; `video` (video input) depth.mp4 of the
+# input | depth frames; `rerun` recording.rrd (pip install 'depth360[viz]').
 write:
   npy: true
   png: true
+  mask: true
   ply: true
   camera: true
+  # camchain_<model>.yaml: Kalibr camchains of models fitted to a learned axisymmetric lens.
+  kalibr: true
+  video: true
+  rerun: false
+# Colour images: log range between these percentiles of each image (near bright).
+colour_percentiles: [2.0, 98.0]
 # NaN in the depth .npy outside the mask and the camera model's view.
 nan_invalid: true
 # Point clouds: binary (little endian) or ascii, every n-th pixel, drop points beyond (metres, null: none).

@@ -1,7 +1,7 @@
 """Geometry: rigid transforms, the camera rig, velocity integration and the robot footprint."""
 
 from depth360.geometry.footprint import footprint_depth, footprint_disc, footprint_points, sparse_depth
-from depth360.geometry.rig import CameraRig
+from depth360.geometry.rig import CameraRig, robot_frame_points
 from depth360.geometry.transforms import (
     invert_transform,
     make_transform,
@@ -30,6 +30,7 @@ __all__ = [
     "make_transform",
     "pose_from_axis_angle",
     "relative_pose",
+    "robot_frame_points",
     "rotation_y",
     "se2_to_matrix",
     "sparse_depth",

@@ -9,10 +9,14 @@ the base centre; the camera centre is ``h_cam`` above the floor and ``l_cam`` ah
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import torch
 
-from depth360.geometry.transforms import invert_transform, make_transform, rotation_y
+from depth360.geometry.transforms import invert_transform, make_transform, rotation_y, transform_points
+
+if TYPE_CHECKING:  # cameras build on geometry, not the other way round
+    from depth360.cameras.base import CameraModel
 
 
 @dataclass(frozen=True)
@@ -78,3 +82,30 @@ class CameraRig:
         """
         T_rf = self.T_rf(dtype=robot_pose.dtype, device=robot_pose.device).expand_as(robot_pose)
         return T_rf @ invert_transform(robot_pose) @ invert_transform(T_rf)
+
+
+def robot_frame_points(
+    depth: torch.Tensor, cameras: list[CameraModel], T_r: list[torch.Tensor]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Back-project every lens and move the points into the robot frame (the fused 360-degree cloud).
+
+    Args:
+        depth: ``(B, L, 1, h, w)`` Z-depth of each lens.
+        cameras: per lens, its batch of ``B`` cameras.
+        T_r: per lens, ``(4, 4)`` robot frame -> lens frame (the rig's ``T_rf``, ``T_rb``).
+
+    Returns:
+        points ``(B, L, 3, h, w)`` in the robot frame and ``in_view (B, L, 1, h, w)`` (the camera model
+        represents the pixel's ray).
+    """
+    b, n, _, h, w = depth.shape
+    if len(cameras) != n or len(T_r) != n:
+        raise ValueError(f"cameras, T_r: expected one per lens ({n}), got {len(cameras)} and {len(T_r)}")
+    points, in_view = [], []
+    for lens in range(n):
+        rays, valid = cameras[lens].rays(h, w)
+        p_lens = rays * depth[:, lens]
+        T_lr = invert_transform(T_r[lens].to(depth).unsqueeze(0)).expand(b, 4, 4)
+        points.append(transform_points(T_lr, p_lens))
+        in_view.append(valid)
+    return torch.stack(points, 1), torch.stack(in_view, 1)
