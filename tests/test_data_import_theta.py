@@ -229,3 +229,15 @@ def test_command_line_errors_exit_with_the_message(tmp_path, monkeypatch, capsys
     with pytest.raises(SystemExit) as exit_info:
         main()
     assert exit_info.value.code == 1 and "missing.avi: input must be a video" in capsys.readouterr().err
+
+
+def test_frame_times_within_float_rounding_of_the_log_ends_are_inside():
+    """OpenCV gives frame 7 of a 5 fps video 1400.0000000000002 ms: still the log's last sample (1.4 s),
+    not a frame after the log; a millisecond past it is after."""
+    from depth360.data.import_theta import log_position
+
+    times = np.array([0.0, 0.2, 0.4, 1.0, 1.2, 1.4])
+    assert log_position(1400.0000000000002 / 1000.0, times, 0.5) == "inside"
+    assert log_position(-1e-9, times, 0.5) == "inside"
+    assert log_position(1.401, times, 0.5) == "after" and log_position(-0.001, times, 0.5) == "before"
+    assert log_position(0.7, times, 0.5) == "in_gaps" and log_position(0.3, times, 0.5) == "inside"

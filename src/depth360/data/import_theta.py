@@ -48,6 +48,8 @@ from depth360.data.transforms import resize_mask
 log = logging.getLogger(__name__)
 
 CONF_DIR = PACKAGE_CONF_DIR / "import_theta"
+#: Seconds by which a frame time may fall outside the velocity log and still count as inside it.
+TIME_TOLERANCE = 1e-6
 
 
 # ----------------------------------------------------------------------------------- config
@@ -314,11 +316,13 @@ def _prepare_out(cfg: ThetaImportConfig, mask: np.ndarray) -> tuple[Path, bool]:
 
 def log_position(t: float, log_times: np.ndarray, max_gap: float) -> str:
     """Where frame time ``t`` falls: ``before`` / ``after`` the log, ``in_gaps`` (between two samples
-    further apart than ``max_gap``) or ``inside``."""
-    if t < log_times[0]:
+    further apart than ``max_gap``) or ``inside``. Within a microsecond of the log's first or last
+    sample is inside: video time stamps carry float rounding (1400.0000000000002 ms for frame 7 at 5 fps)."""
+    if t < log_times[0] - TIME_TOLERANCE:
         return "before"
-    if t > log_times[-1]:
+    if t > log_times[-1] + TIME_TOLERANCE:
         return "after"
+    t = min(max(t, float(log_times[0])), float(log_times[-1]))
     j = int(np.searchsorted(log_times, t))
     if log_times[j] != t and log_times[j] - log_times[j - 1] > max_gap:
         return "in_gaps"
