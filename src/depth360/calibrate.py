@@ -45,6 +45,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from depth360 import CONF_DIR
 from depth360.config_checks import ConfigError
+from depth360.data.import_theta import frame_files
 from depth360.data.io import FRAME_SUFFIXES, VIDEO_SUFFIXES, DataError, natural_key
 
 log = logging.getLogger(__name__)
@@ -64,10 +65,7 @@ def _as_list(value: Any) -> list[str]:
 def first_frame(path: Path) -> np.ndarray:
     """The first frame (BGR) of a video or an image folder; errors name the input."""
     if path.is_dir():
-        files = sorted(
-            (p for p in path.iterdir() if p.suffix.lower() in FRAME_SUFFIXES),
-            key=lambda p: natural_key(p.name),
-        )
+        files = frame_files(path)
         if not files:
             raise DataError(f"input: {path} holds no frames ({', '.join(FRAME_SUFFIXES)})")
         frame = cv2.imread(str(files[0]), cv2.IMREAD_COLOR)
@@ -161,10 +159,7 @@ def train_frames(data_root: Path) -> int:
     """Frames of the train split of a GS-style dataset."""
     from depth360.data.io import read_split
 
-    return sum(
-        sum(1 for p in (data_root / name / "images").iterdir() if p.suffix.lower() in FRAME_SUFFIXES)
-        for name in read_split(data_root, "train")
-    )
+    return sum(len(frame_files(data_root / name / "images")) for name in read_split(data_root, "train"))
 
 
 # ---------------------------------------------------------------------------------------- schedule
@@ -241,12 +236,7 @@ def sample_frames(data_root: Path, count: int, folder: Path) -> Path:
     """``count`` frames spread over the train sequences, copied into ``folder``."""
     from depth360.data.io import read_split
 
-    files = [
-        p
-        for name in read_split(data_root, "train")
-        for p in sorted((data_root / name / "images").iterdir(), key=lambda p: natural_key(p.name))
-        if p.suffix.lower() in FRAME_SUFFIXES
-    ]
+    files = [p for name in read_split(data_root, "train") for p in frame_files(data_root / name / "images")]
     if not files:
         raise DataError(f"{data_root}: no train frames")
     picks = sorted({int(i) for i in np.linspace(0, len(files) - 1, max(1, count))})

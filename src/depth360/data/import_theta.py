@@ -179,14 +179,18 @@ def read_velocity_log(path: str | Path, columns: dict) -> VelocityLog:
     return VelocityLog(arr[:, 0], arr[:, 1], arr[:, 2])
 
 
+def frame_files(folder: Path) -> list[Path]:
+    """The frame images of a folder in natural order (``FRAME_SUFFIXES``; may be empty)."""
+    return sorted(
+        (p for p in folder.iterdir() if p.suffix.lower() in FRAME_SUFFIXES), key=lambda p: natural_key(p.name)
+    )
+
+
 def iter_frames(cfg: ThetaImportConfig) -> tuple[int | None, Iterator[tuple[int, float, np.ndarray, str]]]:
     """``(count or None, iterator of (index, time on the frame clock, BGR frame, description))``."""
     src = Path(cfg.input)
     if src.is_dir():
-        files = sorted(
-            (p for p in src.iterdir() if p.suffix.lower() in FRAME_SUFFIXES),
-            key=lambda p: natural_key(p.name),
-        )
+        files = frame_files(src)
         if not files:
             raise DataError(f"{src}: no {'/'.join(FRAME_SUFFIXES)} frames")
         times = _folder_times(cfg, len(files))
