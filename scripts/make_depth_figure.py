@@ -5,8 +5,11 @@
         [--frames sim:test_000:40 real:test_001:60]
 
 Each ``--run`` is ``label=<run dir or .ckpt>`` (a run dir uses its ``checkpoints/last.ckpt``). Each
-``--frames`` entry is ``<domain>:<sequence>:<frame index>`` of the built-in data: ``sim`` (the clean
-domain's sequences of the ``ladder`` preset) or ``real``. Every panel is log range (distance along the
+``--frames`` entry is ``<domain>:<sequence>:<frame index>`` of the built-in data of ``--preset``
+(default ``ladder``): ``sim`` (the clean domain's sequences, presets that write them, e.g. ``ladder``),
+``real`` (the sensor-effects domain's sequences) or ``pairs`` (the simulator image/depth pairs of
+J_depth, every preset; e.g. ``--preset default --frames pairs:test_000:40 real:test_001:40`` for the
+default job). Every panel is log range (distance along the
 ray) on one colour scale per frame (the GT's 2nd-98th percentile), black outside the mask M; each
 prediction is shown median-scaled to the GT (as the † rows are evaluated) with its per-frame
 median-scaled range Abs-Rel in the title, and the constant prediction's beside it.
@@ -26,15 +29,30 @@ import numpy as np
 import torch
 from _figures import labelled_runs, save
 
-from depth360.data import GSSequenceDataset
+from depth360.data import GSSequenceDataset, SimPairsDataset
 
 
-def _item(roots: dict[str, Path], spec: str, lens: int) -> tuple[str, dict]:
+def _item(roots: dict[str, Path | None], spec: str, lens: int) -> tuple[str, dict]:
+    """The held-out frame ``<domain>:<sequence>:<index>`` as ``target``, ``range`` and ``mask``."""
     domain, seq, frame = spec.split(":")
-    ds = GSSequenceDataset(roots[domain], "test", (lens, lens), mode="eval")
-    names = [ds.sequences[s].name for s, _ in ds.index]
-    i = [k for k, n in enumerate(names) if n == seq][int(frame)]
-    return f"{domain} {seq} #{frame}", ds[i]
+    if roots.get(domain) is None:
+        raise SystemExit(
+            f"--frames {spec}: this preset has no {domain!r} data (have: "
+            f"{', '.join(k for k, v in roots.items() if v is not None)})"
+        )
+    if domain == "pairs":
+        ds = SimPairsDataset(roots[domain], "test", (lens, lens))
+        names = [rgb.parent.parent.name for rgb, *_ in ds.items]
+    else:
+        ds = GSSequenceDataset(roots[domain], "test", (lens, lens), mode="eval")
+        names = [ds.sequences[s].name for s, _ in ds.index]
+    hits = [k for k, n in enumerate(names) if n == seq]
+    if int(frame) >= len(hits):
+        raise SystemExit(f"--frames {spec}: {domain} test sequence {seq!r} has {len(hits)} frames")
+    item = ds[hits[int(frame)]]
+    if domain == "pairs":
+        item = {**item, "target": item["image"]}
+    return f"{domain} {seq} #{frame}", item
 
 
 def _spherical(x: torch.Tensor) -> np.ndarray:
@@ -53,14 +71,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="append", required=True, help="label=<run dir or checkpoint>")
     ap.add_argument("--frames", nargs="+", default=["sim:test_000:40", "real:test_001:40"])
+    ap.add_argument("--preset", default="ladder", help="the built-in preset the frames come from")
     ap.add_argument("--lens", type=int, default=128)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     args = ap.parse_args()
     from depth360.sim import ensure_builtin
 
-    paths = ensure_builtin("ladder", cache_dir=args.cache_dir)
-    roots = {"sim": paths.gs_sim_root, "real": paths.gs_root}
+    paths = ensure_builtin(args.preset, cache_dir=args.cache_dir)
+    roots = {"sim": paths.gs_sim_root, "real": paths.gs_root, "pairs": paths.pairs_root}
     runs = labelled_runs(args.run)
     frames = [_item(roots, spec, args.lens) for spec in args.frames]
     cols = 2 + len(runs)
