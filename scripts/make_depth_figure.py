@@ -9,10 +9,10 @@ Each ``--run`` is ``label=<run dir or .ckpt>`` (a run dir uses its ``checkpoints
 (default ``ladder``): ``sim`` (the clean domain's sequences, presets that write them, e.g. ``ladder``),
 ``real`` (the sensor-effects domain's sequences) or ``pairs`` (the simulator image/depth pairs of
 J_depth, every preset; e.g. ``--preset default --frames pairs:test_000:40 real:test_001:40`` for the
-default job). Every panel is log range (distance along the
-ray) on one colour scale per frame (the GT's 2nd-98th percentile), black outside the mask M; each
-prediction is shown median-scaled to the GT (as the † rows are evaluated) with its per-frame
-median-scaled range Abs-Rel in the title, and the constant prediction's beside it.
+default job). Every panel is log range (distance along the ray) on one colour scale per frame (the
+GT's 2nd-98th percentile), black outside the mask M; each prediction is shown median-scaled to the
+GT (as the † rows are evaluated) with its per-frame median-scaled range Abs-Rel in the title, and the
+constant prediction's beside it.
 """
 
 from __future__ import annotations
@@ -32,27 +32,38 @@ from _figures import labelled_runs, save
 from depth360.data import GSSequenceDataset, SimPairsDataset
 
 
-def _item(roots: dict[str, Path | None], spec: str, lens: int) -> tuple[str, dict]:
-    """The held-out frame ``<domain>:<sequence>:<index>`` as ``target``, ``range`` and ``mask``."""
-    domain, seq, frame = spec.split(":")
-    if roots.get(domain) is None:
-        raise SystemExit(
-            f"--frames {spec}: this preset has no {domain!r} data (have: "
-            f"{', '.join(k for k, v in roots.items() if v is not None)})"
-        )
+def _test_set(root: Path, domain: str, lens: int) -> tuple[object, list[str]]:
+    """A domain's test split and the sequence (environment) name of each of its items."""
     if domain == "pairs":
-        ds = SimPairsDataset(roots[domain], "test", (lens, lens))
-        names = [rgb.parent.parent.name for rgb, *_ in ds.items]
-    else:
-        ds = GSSequenceDataset(roots[domain], "test", (lens, lens), mode="eval")
-        names = [ds.sequences[s].name for s, _ in ds.index]
-    hits = [k for k, n in enumerate(names) if n == seq]
-    if int(frame) >= len(hits):
-        raise SystemExit(f"--frames {spec}: {domain} test sequence {seq!r} has {len(hits)} frames")
-    item = ds[hits[int(frame)]]
-    if domain == "pairs":
-        item = {**item, "target": item["image"]}
-    return f"{domain} {seq} #{frame}", item
+        ds = SimPairsDataset(root, "test", (lens, lens))
+        return ds, [rgb.parent.parent.name for rgb, *_ in ds.items]
+    ds = GSSequenceDataset(root, "test", (lens, lens), mode="eval")
+    return ds, [ds.sequences[s].name for s, _ in ds.index]
+
+
+def _frames(roots: dict[str, Path | None], specs: list[str], lens: int) -> list[tuple[str, dict]]:
+    """The held-out frames ``<domain>:<sequence>:<index>`` as ``target``, ``range`` and ``mask``;
+    each domain's test split is opened (and its files verified) once."""
+    sets: dict[str, tuple[object, list[str]]] = {}
+    out = []
+    for spec in specs:
+        domain, seq, frame = spec.split(":")
+        if roots.get(domain) is None:
+            raise SystemExit(
+                f"--frames {spec}: this preset has no {domain!r} data (have: "
+                f"{', '.join(k for k, v in roots.items() if v is not None)})"
+            )
+        if domain not in sets:
+            sets[domain] = _test_set(roots[domain], domain, lens)
+        ds, names = sets[domain]
+        hits = [k for k, n in enumerate(names) if n == seq]
+        if int(frame) >= len(hits):
+            raise SystemExit(f"--frames {spec}: {domain} test sequence {seq!r} has {len(hits)} frames")
+        item = ds[hits[int(frame)]]
+        if domain == "pairs":
+            item = {**item, "target": item["image"]}
+        out.append((f"{domain} {seq} #{frame}", item))
+    return out
 
 
 def _spherical(x: torch.Tensor) -> np.ndarray:
@@ -81,7 +92,7 @@ def main() -> None:
     paths = ensure_builtin(args.preset, cache_dir=args.cache_dir)
     roots = {"sim": paths.gs_sim_root, "real": paths.gs_root, "pairs": paths.pairs_root}
     runs = labelled_runs(args.run)
-    frames = [_item(roots, spec, args.lens) for spec in args.frames]
+    frames = _frames(roots, args.frames, args.lens)
     cols = 2 + len(runs)
     fig, axes = plt.subplots(len(frames), cols, figsize=(3.2 * cols, 1.9 * len(frames)), squeeze=False)
     for row, (title, item) in enumerate(frames):
