@@ -13,8 +13,10 @@ parameters and the back-projected points of both lenses) from a ``(B, 3, 128, 25
   skipped when onnxruntime is not installed.
 
 ``--flip on`` is the evaluation's camera (the mean of an image's and its mirror image's camera: one
-more encoder pass per lens image); ``off`` predicts the camera from the image alone. Exports are
-checked against the eager module first (max abs differences printed).
+more encoder pass per lens image); ``off`` predicts the camera from the image alone. Both concern the
+paper's per-image head (``--camera learned``, the default here); the default job's global lens
+(``--camera learned_global``) does not depend on the image, so it costs no encoder pass either way.
+Exports are checked against the eager module first (max abs differences printed).
 
 Reported per variant: images/s of wall-clock time (spherical images, two lens images each) and images
 per CPU-second of this process (``time.process_time``), which stays meaningful on a shared machine: on
@@ -72,7 +74,7 @@ def build_model(args) -> Depth360Module:
     if args.ckpt:
         return load_model(args.ckpt)
     torch.manual_seed(0)
-    return Depth360Module(lens_size=(args.lens, args.lens)).eval()
+    return Depth360Module(lens_size=(args.lens, args.lens), camera={"model": args.camera}).eval()
 
 
 def image_gflops(model: Depth360Module, x: torch.Tensor) -> float:
@@ -85,6 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--ckpt", default=None, help="checkpoint (default: a random 128x128 model)")
     p.add_argument("--lens", type=int, default=128, help="lens size without --ckpt (128: 256x128 images)")
+    p.add_argument(
+        "--camera",
+        default="learned",
+        choices=["learned", "learned_global"],
+        help="camera without --ckpt: the paper's per-image head, or the default job's global lens",
+    )
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--batch", type=int, nargs="+", default=[1, 4])
     p.add_argument("--flip", nargs="+", choices=["on", "off"], default=["on", "off"])

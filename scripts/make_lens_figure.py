@@ -82,7 +82,10 @@ def main() -> None:
     args = ap.parse_args()
     from depth360.sim import ensure_builtin
 
-    root = ensure_builtin(args.preset, cache_dir=args.cache_dir).gs_sim_root
+    paths = ensure_builtin(args.preset, cache_dir=args.cache_dir)
+    # The clean sim-domain sequences where the preset writes them (the ladder's), else the real
+    # domain's (the default preset: both domains share the lenses).
+    root = paths.gs_sim_root if paths.gs_sim_root is not None else paths.gs_root
     runs = labelled_runs(args.run)
     size = runs[0][1].lens_size
     ds = GSSequenceDataset(root, "test", size, mode="eval")

@@ -123,10 +123,11 @@ def test_wandb_offline_run_has_losses_lr_panels_config_and_table(sim_cache, tmp_
 
     # Every loss term separately, the total and the learning rate.
     assert {f"train/{t}" for t in TERMS} | {"train/J"} <= logged
-    # One curve per parameter group: the networks and the camera head (model.optim.camera_lr_scale).
-    for group in ("networks", "camera"):
+    # One curve per parameter group: the networks and the camera (the default global lens trains at
+    # model.optim.camera_lr_scale = 20 times the networks' rate, conf/camera_optim/learned_global.yaml).
+    for group, rate in (("networks", 1e-4), ("camera", 20 * 1e-4)):
         lr = [r[f"lr-Adam/{group}"] for r in rows if f"lr-Adam/{group}" in r]
-        assert lr and all(v == pytest.approx(1e-4) for v in lr), group
+        assert lr and all(v == pytest.approx(rate) for v in lr), group
 
     # The panels at every step (0 and 1), as image media with their files on disk.
     steps = sorted(r["trainer/global_step"] for r in rows if "panels/input" in r)

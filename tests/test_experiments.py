@@ -209,3 +209,37 @@ def test_a_new_row_is_one_yaml(new_row_file, sim_cache, tmp_path):
     assert [(r["experiment"], r["row"], r["table"]) for r in rows] == [
         (new_row_file, "-- wo J_sm (test row)", "I")
     ]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "camera", "flip_mode", "lr_scale", "warmup"),
+    [
+        # The default job: a global lens with its own rate and warm-up (conf/camera_optim/).
+        ([], "learned_global", None, 20.0, 100),
+        # The paper's camera, one override away: the per-image head, one rate, no warm-up.
+        (["camera=paper_head"], "learned", "image", 1.0, 0),
+        # Table I reproduces the paper's method, whatever the default camera is.
+        (["+experiment=full"], "learned", "image", 1.0, 0),
+        (["+experiment=ablation_wo_jlbl"], "learned", "image", 1.0, 0),
+        # ... and takes the default camera back with one override.
+        (["+experiment=full", "camera=learned_global"], "learned_global", None, 20.0, 100),
+        # An experiment's (or the command line's) own optimiser settings win over the camera's.
+        (["+experiment=selfsup_learned_camera"], "learned_global", None, 4.0, 1800),
+        (["model.optim.camera_lr_scale=3"], "learned_global", None, 3.0, 100),
+        # Cameras without a camera_optim file keep the optimiser's defaults.
+        (["camera=learned_ucm"], "learned_ucm", None, 1.0, 0),
+    ],
+)
+def test_the_default_camera_and_its_optimiser(overrides, camera, flip_mode, lr_scale, warmup, tmp_path):
+    cfg = compose_train(overrides, tmp_path)
+    assert cfg.camera.model == camera
+    if flip_mode is not None:
+        assert cfg.camera.flip_mode == flip_mode
+    assert cfg.model.optim.camera_lr_scale == lr_scale
+    assert cfg.model.optim.camera_warmup_steps == warmup
+    model = hydra.utils.instantiate(cfg.model, _convert_="all")
+    optimizer = model.configure_optimizers()
+    optimizer = optimizer["optimizer"] if isinstance(optimizer, dict) else optimizer
+    groups = {g["name"]: g for g in optimizer.param_groups}
+    assert groups["camera"]["lr"] == pytest.approx(cfg.model.optim.lr * lr_scale)
+    assert {id(p) for p in groups["camera"]["params"]} == {id(p) for p in model.camera.parameters()}

@@ -3,7 +3,9 @@
 defaults:
   - data: builtin
   - model: depth360
-  - camera: learned
+  - camera: learned_global
+  # The camera's own optimiser settings (conf/camera_optim/<camera>.yaml), where it has any.
+  - optional camera_optim: ${camera}
   - loss: full
   - trainer: default
   - logger: default
