@@ -203,6 +203,30 @@ def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     assert (camera_grad > 0) == through_camera
 
 
+@pytest.mark.parametrize("through_camera", [False, True])
+def test_footprint_term_reaches_the_camera_only_when_asked(through_camera):
+    """J_fcl's D_bar is rasterised through the camera without gradient; its camera gradient (through the
+    rays that turn range into Z) is a switch, and without it J_fcl trains depth alone, unchanged."""
+    loss = {"lbl": False, "image": False, "smooth": False}
+    losses = {}
+    for grad in (through_camera, not through_camera):
+        m = make(loss={**loss, "fcl_camera_grad": grad}, depth_output="range")
+        m.train()
+        out, _ = m.real_losses(real_batch())
+        losses[grad] = out["J_fcl"]
+    assert float(losses[through_camera].detach()) > 0
+    assert torch.allclose(losses[True], losses[False])  # the switch changes the gradient, not the value
+    m = make(loss={**loss, "fcl_camera_grad": through_camera}, depth_output="range")
+    m.train()
+    out, _ = m.real_losses(real_batch())
+    m.zero_grad()
+    out["J_fcl"].backward()
+    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera.parameters() if p.grad is not None)
+    depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
+    assert depth_grad > 0
+    assert (camera_grad > 0) == through_camera
+
+
 IMAGE_ONLY = {"depth": False, "fcl": False, "lbl": False, "pose": False, "automask": True}
 
 

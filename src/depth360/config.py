@@ -119,6 +119,11 @@ class LossConfig:
     #: depth and camera). False bounds the depth only; on the simulator that did not keep the learned
     #: lens closer to the truth and cost depth accuracy (README, "Design decisions").
     lbl_camera_grad: bool = True
+    #: Let J_fcl's gradient reach the camera through the rays that turn the predicted range into Z at
+    #: the footprint pixels (D_bar is rasterised through the current camera without gradient). With the
+    #: depth held fixed this path walks the lens off; in joint training stopping it was worse on the
+    #: simulator (docs/lens.md, "Rung e"), so the paper's form stays the default.
+    fcl_camera_grad: bool = True
     footprint_diameter: float = 0.5
     footprint_points: int = 1400
     depth_l1_weight: float = 0.1  # Alhashim et al.'s weights

@@ -325,7 +325,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
                     j_lbl = j_lbl + lower_boundary_loss(q, in_view[a], self.rig.h_cam) / n_scales
             if use_fcl:  # D_bar is Z
                 for a, (gt, gt_mask) in enumerate(foot):
-                    j_fcl = j_fcl + footprint_consistency_loss(z[a], gt, gt_mask & in_view[a]) / n_scales
+                    z_a = z[a] if cfg.fcl_camera_grad else self.z_depth(depth[:, a], rays[a].detach())
+                    j_fcl = j_fcl + footprint_consistency_loss(z_a, gt, gt_mask & in_view[a]) / n_scales
             if cfg.smooth:
                 disp_s = disps[scale]
                 img_s = F.interpolate(target.flatten(0, 1), disp_s.shape[-2:], mode="area")
