@@ -183,6 +183,11 @@ def test_unknown_config_keys_are_rejected():
         Depth360Module(lens_size=(60, 64))
 
 
+def _grad_mass(module: torch.nn.Module) -> float:
+    """The summed absolute gradient over ``module``'s parameters (0 where none reached them)."""
+    return sum(float(p.grad.abs().sum()) for p in module.parameters() if p.grad is not None)
+
+
 @pytest.mark.parametrize("through_camera", [False, True])
 def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     """J_lbl bounds depth; through the camera it could be lowered by lifting all rays instead."""
@@ -197,10 +202,8 @@ def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     assert float(losses["J_lbl"]) > 0
     m.zero_grad()
     losses["J_lbl"].backward()
-    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera.parameters() if p.grad is not None)
-    depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
-    assert depth_grad > 0
-    assert (camera_grad > 0) == through_camera
+    assert _grad_mass(m.depth_decoder) > 0
+    assert (_grad_mass(m.camera) > 0) == through_camera
 
 
 @pytest.mark.parametrize("through_camera", [False, True])
@@ -208,23 +211,18 @@ def test_footprint_term_reaches_the_camera_only_when_asked(through_camera):
     """J_fcl's D_bar is rasterised through the camera without gradient; its camera gradient (through the
     rays that turn range into Z) is a switch, and without it J_fcl trains depth alone, unchanged."""
     loss = {"lbl": False, "image": False, "smooth": False}
-    losses = {}
+    modules, losses = {}, {}
     for grad in (through_camera, not through_camera):
-        m = make(loss={**loss, "fcl_camera_grad": grad}, depth_output="range")
+        modules[grad] = m = make(loss={**loss, "fcl_camera_grad": grad}, depth_output="range")
         m.train()
-        out, _ = m.real_losses(real_batch())
-        losses[grad] = out["J_fcl"]
+        losses[grad] = m.real_losses(real_batch())[0]["J_fcl"]
     assert float(losses[through_camera].detach()) > 0
     assert torch.allclose(losses[True], losses[False])  # the switch changes the gradient, not the value
-    m = make(loss={**loss, "fcl_camera_grad": through_camera}, depth_output="range")
-    m.train()
-    out, _ = m.real_losses(real_batch())
+    m = modules[through_camera]
     m.zero_grad()
-    out["J_fcl"].backward()
-    camera_grad = sum(float(p.grad.abs().sum()) for p in m.camera.parameters() if p.grad is not None)
-    depth_grad = sum(float(p.grad.abs().sum()) for p in m.depth_decoder.parameters() if p.grad is not None)
-    assert depth_grad > 0
-    assert (camera_grad > 0) == through_camera
+    losses[through_camera].backward()
+    assert _grad_mass(m.depth_decoder) > 0
+    assert (_grad_mass(m.camera) > 0) == through_camera
 
 
 IMAGE_ONLY = {"depth": False, "fcl": False, "lbl": False, "pose": False, "automask": True}
