@@ -8,6 +8,7 @@ import torch
 from depth360.cameras import AxisymmetricCamera, Lens, axisymmetric_from_lens
 from depth360.geometry import (
     CameraRig,
+    floor_z,
     footprint_disc,
     footprint_points,
     integrate_trajectory,
@@ -161,6 +162,36 @@ def test_footprint_projects_below_horizon_at_floor_height():
     r0, c0 = int(row[sel][0]), int(col[sel][0])
     same = sel & (row == r0) & (col == c0)
     assert float(depth[0, 0, r0, c0]) == pytest.approx(float(pts_f[0, 2][same].min()))
+
+
+def test_floor_z_puts_each_pixel_on_the_floor_where_d_bar_reads_short():
+    """floor_z puts every downward pixel's point on the floor plane (y = h_cam, y down), as a function
+    of the ray; the rasterised D_bar of the same floor (nearest point per pixel) reads short of it."""
+    rig = CameraRig(h_cam=0.57, l_cam=0.12)
+    lens = Lens.from_fov("equidistant", 180.0)
+    cam = axisymmetric_from_lens(lens, 32)
+    h = w = 64
+    rays, valid = cam.rays(h, w)
+    z, hits = floor_z(rays, rig.T_rf())
+    below = valid & (rays[:, 1:2] > 0.05)  # rays that point down
+    assert bool(hits[below].all()) and not bool(hits[valid & (rays[:, 1:2] < 0)].any())
+    y = (rays * z)[:, 1:2]
+    assert torch.allclose(y[hits], torch.full_like(y[hits], 0.57), atol=1e-5)
+    assert bool((z[~hits] == 0).all())
+    poses = torch.stack([torch.tensor([0.1 * k, 0.0, 0.0]) for k in range(-5, 6)]).unsqueeze(0)
+    pts_f = transform_points(rig.T_rf().unsqueeze(0), footprint_points(poses, footprint_disc()))
+    depth, mask = sparse_depth(cam, pts_f, h, w)
+    far, near = mask & (depth > 0.4), mask & (depth < 0.1)
+    assert int(far.sum()) > 20 and int(near.sum()) > 20
+    ratio = depth / z.clamp_min(1e-9)
+    # Every pixel holds many footprint points and the nearest wins, so D_bar reads the pixel's near
+    # edge: a few per cent short where the floor is far, far more at grazing rays.
+    assert 0.9 < float(ratio[far].median()) < 1.0
+    assert float(ratio[near].median()) < 0.8
+    # A function of the rays: a lens that bends a ray changes where it meets the floor.
+    r = rays.clone().requires_grad_(True)
+    floor_z(r, rig.T_rf())[0][hits].sum().backward()
+    assert float(r.grad[:, 1:2][hits].abs().min()) > 0
 
 
 def test_footprint_through_back_lens_when_reversing():

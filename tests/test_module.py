@@ -206,11 +206,13 @@ def test_lower_boundary_reaches_the_camera_only_when_asked(through_camera):
     assert (_grad_mass(m.camera) > 0) == through_camera
 
 
+@pytest.mark.parametrize("target", ["raster", "ray"])
 @pytest.mark.parametrize("through_camera", [False, True])
-def test_footprint_term_reaches_the_camera_only_when_asked(through_camera):
-    """J_fcl's D_bar is rasterised through the camera without gradient; its camera gradient (through the
-    rays that turn range into Z) is a switch, and without it J_fcl trains depth alone, unchanged."""
-    loss = {"lbl": False, "image": False, "smooth": False}
+def test_footprint_term_reaches_the_camera_only_when_asked(through_camera, target):
+    """J_fcl's D_bar is rasterised through the camera without gradient (``raster``) or is where each
+    footprint pixel's ray meets the floor (``ray``); its camera gradient is a switch, and without it
+    J_fcl trains depth alone, unchanged."""
+    loss = {"lbl": False, "image": False, "smooth": False, "fcl_target": target}
     modules, losses = {}, {}
     for grad in (through_camera, not through_camera):
         modules[grad] = m = make(loss={**loss, "fcl_camera_grad": grad}, depth_output="range")
@@ -305,6 +307,28 @@ def test_pose_warmup_trains_the_pose_net_alone_on_j_pose():
     assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in m.pose_net.parameters())
     with pytest.raises(ValueError, match="pose_warmup_steps"):
         make(optim={"pose_warmup_steps": 10}, pose_source="reference", loss={"pose": False})
+
+
+def test_pose_net_held_after_its_warmup_when_asked():
+    """``optim.pose_frozen_after_warmup``: the warm-up trains f_pose, the joint steps after it compute
+    its poses without gradient (J_pose is still reported) while depth trains as before."""
+    m = make(optim={"pose_warmup_steps": 1, "pose_frozen_after_warmup": True}, augment={"color_prob": 0.0})
+    m.log_dict = lambda d, **k: None
+    m.train()
+    batch = {"real": real_batch(), "sim": sim_batch()}
+    batch["real"]["T_ref"][:, :, 2, 3] = 0.2
+    assert not m.optim_cfg.pose_frozen(m.global_step)  # global_step 0: inside the warm-up
+    m.training_step(batch, 0)["loss"].backward()
+    assert _grad_mass(m.pose_net) > 0
+    m.zero_grad()
+    m.optim_cfg.pose_warmup_steps = 0  # as if past it
+    assert m.optim_cfg.pose_frozen(m.global_step)
+    losses, _ = m.real_losses(batch["real"])
+    assert "J_pose" in losses and not losses["J_pose"].requires_grad
+    m.objective(losses).backward()
+    assert _grad_mass(m.pose_net) == 0 and _grad_mass(m.depth_decoder) > 0
+    with pytest.raises(ValueError, match="pose_frozen_after_warmup"):
+        make(optim={"pose_frozen_after_warmup": True})
 
 
 @pytest.mark.parametrize("image_scales", ["upsample", "pyramid"])

@@ -124,6 +124,12 @@ class LossConfig:
     #: depth held fixed this path walks the lens off; in joint training stopping it was worse on the
     #: simulator (docs/lens.md, "Rung e"), so the paper's form stays the default.
     fcl_camera_grad: bool = True
+    #: J_fcl's target at the footprint pixels: ``raster`` (the paper: D_bar, the Z of the footprint
+    #: points rasterised through the current camera, without gradient) or ``ray`` (the Z at which each
+    #: footprint pixel's ray meets the floor plane, geometry.floor_z: the same values without the
+    #: rasterisation's pixel snapping, and a function of the lens, so a lens that tilts the floor's
+    #: rays pays for it). The footprint mask M_f is the rasterised one either way.
+    fcl_target: str = "raster"
     footprint_diameter: float = 0.5
     footprint_points: int = 1400
     depth_l1_weight: float = 0.1  # Alhashim et al.'s weights
@@ -153,6 +159,8 @@ class LossConfig:
         self.scales = tuple(int(s) for s in self.scales)
         if not self.scales or min(self.scales) < 0 or max(self.scales) > 3:
             raise ValueError(f"loss.scales: expected a non-empty subset of 0..3, got {self.scales}")
+        if self.fcl_target not in ("raster", "ray"):
+            raise ValueError(f"loss.fcl_target: expected 'raster' or 'ray', got {self.fcl_target!r}")
         if self.image_scales not in ("upsample", "pyramid"):
             raise ValueError(
                 f"loss.image_scales: expected 'upsample' or 'pyramid', got {self.image_scales!r}"
@@ -188,6 +196,21 @@ class OptimConfig:
     #: computed): from random init it needs a few hundred steps to read ego-motion from the images,
     #: and until then its poses mislead J_bimg (docs/ladder.md, rung b). 0 = the paper.
     pose_warmup_steps: int = 0
+    #: After the pose warm-up, hold the pose net (its poses computed without gradient): on data whose
+    #: velocities are exact (the simulator) J_pose has taught it the motion already, and the joint
+    #: steps skip its backward pass (a fifth of rung b's step; docs/ladder.md). False = the paper.
+    pose_frozen_after_warmup: bool = False
+
+    def __post_init__(self) -> None:
+        if self.pose_frozen_after_warmup and self.pose_warmup_steps <= 0:
+            raise ValueError(
+                "model.optim.pose_frozen_after_warmup: the pose net would never train; set "
+                "model.optim.pose_warmup_steps > 0 or pose_frozen_after_warmup=false"
+            )
+
+    def pose_frozen(self, step: int) -> bool:
+        """Whether the pose net is held at training step ``step`` (``pose_frozen_after_warmup``)."""
+        return self.pose_frozen_after_warmup and step >= self.pose_warmup_steps
 
     def make_optimizer(self, parameters: Iterable, camera: Iterable):
         """Adam over ``parameters`` with the camera's in a group of their own (``camera_lr_scale``), and

@@ -42,7 +42,7 @@ from depth360.config import (
 )
 from depth360.contracts import EvalSet, RealBatch, SimBatch, TrainBatch
 from depth360.evaluation import EvaluationHooks
-from depth360.geometry import CameraRig, footprint_depth, footprint_disc
+from depth360.geometry import CameraRig, footprint_disc, footprint_target
 from depth360.losses import (
     alhashim_depth_loss,
     checkpointed_image_loss,
@@ -259,11 +259,12 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         return reconstructions(points, cameras, T_AB, sources, source_mask, **self._warp_args())
 
     def footprint_depth(
-        self, poses: torch.Tensor, valid: torch.Tensor, lens: int, camera: CameraModel
+        self, poses: torch.Tensor, valid: torch.Tensor, lens: int, camera: CameraModel, rays=None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Sparse footprint depth D_bar of one lens through its current camera (geometry.footprint_depth)."""
-        T_r = self.T_rf if lens == 0 else self.T_rb
-        return footprint_depth(poses, valid, self.footprint, T_r, camera, *self.lens_size)
+        """J_fcl's target of one lens (geometry.footprint_target): D_bar through its current camera, its
+        values from the lens's ``rays`` where ``loss.fcl_target=ray``."""
+        T_r, rays = self.T_rf if lens == 0 else self.T_rb, rays if self.loss_cfg.fcl_target == "ray" else None
+        return footprint_target(poses, valid, self.footprint, T_r, camera, *self.lens_size, rays=rays)
 
     # ------------------------------------------------------------------ training
     def real_losses(self, batch: RealBatch) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
@@ -279,7 +280,9 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         if self.pose_source == "reference":
             T_AB = batch["T_ref"].to(target.dtype)
         else:
-            T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
+            frozen = self.optim_cfg.pose_frozen(self.global_step)  # held after its warm-up
+            with torch.set_grad_enabled(torch.is_grad_enabled() and not frozen):
+                T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
         losses: dict[str, torch.Tensor] = {}
         j_bimg = j_lbl = j_fcl = j_sm = target.new_zeros(())
         extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
@@ -287,12 +290,10 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         rays_valid = [cameras[a].rays(*self.lens_size) for a in range(n)]
         rays, in_view = [r for r, _ in rays_valid], [v & mask[:, a] for a, (_, v) in enumerate(rays_valid)]
         use_fcl = cfg.fcl and "footprint_poses" in batch
-        if use_fcl:
-            with torch.no_grad():  # D_bar: pixel positions through the current camera, values Z
-                foot = [
-                    self.footprint_depth(batch["footprint_poses"], batch["footprint_valid"], a, cameras[a])
-                    for a in range(n)
-                ]
+        if use_fcl:  # D_bar: pixel positions through the current camera, values Z
+            r_fcl = rays if cfg.fcl_camera_grad else [r.detach() for r in rays]
+            poses, valid = batch["footprint_poses"], batch["footprint_valid"]
+            foot = [self.footprint_depth(poses, valid, a, cameras[a], r_fcl[a]) for a in range(n)]
             extras["footprint"] = [m for _, m in foot]
         n_scales = len(cfg.scales)
         w = dict(automask=cfg.image and cfg.automask, ssim_weight=cfg.ssim_weight, l1_weight=cfg.l1_weight)

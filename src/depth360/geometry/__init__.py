@@ -1,6 +1,13 @@
 """Geometry: rigid transforms, the camera rig, velocity integration and the robot footprint."""
 
-from depth360.geometry.footprint import footprint_depth, footprint_disc, footprint_points, sparse_depth
+from depth360.geometry.footprint import (
+    floor_z,
+    footprint_depth,
+    footprint_disc,
+    footprint_points,
+    footprint_target,
+    sparse_depth,
+)
 from depth360.geometry.rig import CameraRig, robot_frame_points
 from depth360.geometry.transforms import (
     invert_transform,
@@ -21,9 +28,11 @@ from depth360.geometry.unicycle import (
 __all__ = [
     "CameraRig",
     "compose_se2",
+    "floor_z",
     "footprint_depth",
     "footprint_disc",
     "footprint_points",
+    "footprint_target",
     "integrate_trajectory",
     "invert_se2",
     "invert_transform",

@@ -105,3 +105,51 @@ def footprint_depth(
     # Steps outside the sequence: put their points behind the lens, where projection rejects them.
     pts = torch.where(keep, pts, torch.tensor([0.0, 0.0, -1.0], device=pts.device).view(1, 3, 1))
     return sparse_depth(camera, pts, height, width)
+
+
+def floor_z(rays: torch.Tensor, T_robot_to_lens: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Z-depth at which each pixel's ray meets the floor plane (z = 0 of the robot frame).
+
+    The rasterised ``D_bar`` (:func:`footprint_depth`) holds, at each footprint pixel, the Z of a floor
+    point that the current camera projects there; this is the same quantity as a differentiable
+    function of the ray, so a lens that bends a ray changes where it meets the floor
+    (``loss.fcl_target=ray``).
+
+    Args:
+        rays: ``(B, 3, H, W)`` rays scaled to Z = 1 (:meth:`CameraModel.rays`) in the lens frame.
+        T_robot_to_lens: ``(4, 4)`` robot frame -> the lens's frame.
+
+    Returns:
+        Z ``(B, 1, H, W)`` (0 where the ray misses the floor) and hits ``(B, 1, H, W)`` bool.
+    """
+    check_shape("rays", rays, ("B", 3, "H", "W"))
+    check_shape("T_robot_to_lens", T_robot_to_lens, (4, 4))
+    T = T_robot_to_lens.to(rays.dtype)
+    up, origin = T[:3, 2], T[:3, 3]  # the floor's normal and a floor point, in the lens frame
+    # Points s * ray with up . (s * ray - origin) = 0: s = (up . origin) / (up . ray).
+    denom = torch.einsum("c,bchw->bhw", up, rays).unsqueeze(1)
+    num = torch.dot(up, origin)
+    hits = (denom * num > 0) & (denom.abs() > 1e-6)
+    z = torch.where(hits, num / torch.where(hits, denom, torch.ones_like(denom)), torch.zeros_like(denom))
+    return z, hits
+
+
+def footprint_target(
+    poses: torch.Tensor,
+    valid: torch.Tensor,
+    disc: torch.Tensor,
+    T_robot_to_lens: torch.Tensor,
+    camera: CameraModel,
+    height: int,
+    width: int,
+    rays: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """J_fcl's target of one lens: D_bar and M_f (:func:`footprint_depth`, without gradient); given the
+    lens's ``rays`` ``(B, 3, H, W)``, D_bar's values are replaced by the Z at which each footprint pixel's
+    ray meets the floor (:func:`floor_z`, differentiable in the rays), on M_f where the ray hits it."""
+    with torch.no_grad():
+        d_bar, m_f = footprint_depth(poses, valid, disc, T_robot_to_lens, camera, height, width)
+    if rays is None:
+        return d_bar, m_f
+    z, hits = floor_z(rays, T_robot_to_lens)
+    return z, m_f & hits
