@@ -21,9 +21,9 @@ Exports are checked against the eager module first (max abs differences printed)
 Reported per variant: images/s of wall-clock time (spherical images, two lens images each) and images
 per CPU-second of this process (``time.process_time``), which stays meaningful on a shared machine: on
 two dedicated cores the wall rate can approach ``threads x`` the per-CPU-second rate, no more. The
-target is >= 20 images/s exported on 2 CPU cores. Also printed: the machine's load average and its
-SGEMM rate (the compute the convolutions can hope for). Without ``--ckpt`` a randomly initialised
-128x128 model is used: the throughput does not depend on the weights.
+target is >= 45 images/s exported on 2 CPU cores with the flip-averaged camera. Also printed: the
+machine's load average and its SGEMM rate (the compute the convolutions can hope for). Without
+``--ckpt`` a randomly initialised 128x128 model is used: the throughput does not depend on the weights.
 
 Set ``OMP_WAIT_POLICY=PASSIVE`` on an oversubscribed machine: spinning OpenMP threads that get
 descheduled make 2-thread torch runs several times slower than 1-thread ones.
@@ -46,7 +46,7 @@ from depth360.export import export_onnx, export_torchscript, load_torchscript, o
 from depth360.inference import Depth360Deploy, load_model, output_differences, reference_outputs
 from depth360.module import Depth360Module
 
-TARGET = 20.0
+TARGET = 45.0  # images/s exported on 2 cores, flip-averaged camera
 
 
 def timed(fn, batch: int, iters: int, warmup: int) -> tuple[float, float]:
@@ -184,14 +184,11 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|---|---|---|")
     base = {(r["flip"], r["b"], r["t"]): r["wall"] for r in rows if r["v"] == "eager"}
     for r in rows:
-        ratio = (
-            r["wall"] / base[(r["flip"], r["b"], r["t"])]
-            if (r["flip"], r["b"], r["t"]) in base
-            else float("nan")
-        )
+        key = (r["flip"], r["b"], r["t"])
+        ratio = f"{r['wall'] / base[key]:.2f}x" if key in base else "–"  # eager not measured
         print(
             f"| {r['v']} | {r['flip']} | {r['b']} | {r['t']} | {r['gf']:.2f} | {r['wall']:.1f} "
-            f"| {ratio:.2f}x | {r['cpu']:.1f} |"
+            f"| {ratio} | {r['cpu']:.1f} |"
         )
     exported = [r for r in rows if r["v"] in ("torchscript", "onnxruntime")]
     if exported:

@@ -7,7 +7,15 @@ import torch
 from torch.utils.data import ConcatDataset, Dataset
 
 from depth360.data.io import DataError
-from depth360.data.resumable import ResumableSampler, TrainSources, check_batches, keyed_item, sample_key
+from depth360.data.resumable import (
+    POSITION_KEY,
+    ResumableSampler,
+    ResumableTrainData,
+    TrainSources,
+    check_batches,
+    keyed_item,
+    sample_key,
+)
 
 
 class Numbers(Dataset):
@@ -73,3 +81,28 @@ def test_a_source_without_a_full_batch_is_an_error():
         DataError, match=r"/d \(split 'train'\): 3 usable training sample\(s\), fewer than one batch of 4"
     ):
         check_batches({"sim": 3}, {"sim": 4}, {"sim": "/d (split 'train')"})
+
+
+class _Module(ResumableTrainData):
+    def _tracked_next(self):
+        return None
+
+
+def test_worker_processes_change_no_batch():
+    # data.num_workers is a speed setting only (0 on 2 cores, docs/performance.md): with two worker
+    # processes the loader must yield exactly the samples and draws of the in-process one.
+    def batches(workers: int) -> list:
+        loader = _Module().resumable_loader(
+            {"real": Numbers(12), "sim": Numbers(5)},
+            {"real": 2, "sim": 2},
+            {"real": "r", "sim": "s"},
+            workers,
+            3,
+        )
+        return [
+            {k: (v[0].tolist(), v[1].tolist()) for k, v in b.items() if k != POSITION_KEY} for b in loader
+        ]
+
+    in_process, workers = batches(0), batches(2)
+    assert len(in_process) == 6 and in_process == workers
+    assert len({tuple(b["real"][1]) for b in in_process}) == 6  # the draws differ between samples

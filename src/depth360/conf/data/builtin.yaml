@@ -18,7 +18,12 @@ source_frames: random
 m_r: 5
 flip_prob: 0.5
 on_error: raise
-num_workers: 2
+# DataLoader workers. 0: the built-in data load in the training process. On 2 cores, workers take CPU
+# time from the two torch threads and a descheduled OpenMP thread stalls every parallel region: rung b
+# took 18 min 15 s with 0 workers against 34 min 23 s with 2, and the default job's step 0.40 s vs 0.48 s
+# (docs/performance.md). The samples' random draws do not depend on it (data/resumable.py). Set 2-8 on
+# machines with cores to spare.
+num_workers: 0
 max_eval_samples: null
 # Which built-in domain supplies the sequences: real (sensor effects) or sim (clean; preset ladder).
 builtin_sequences: real
