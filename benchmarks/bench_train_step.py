@@ -17,11 +17,12 @@ Each measurement runs in its own process, so its peak resident memory (``ru_maxr
 temporary git worktree) in the same run and prints both and the ratios:
 
     python benchmarks/bench_train_step.py [--setting full|monodepth2|ladder|default] [--compare main]
-        [--compare-set loss.checkpoint=true] [--set loss.KEY=VALUE] [--repeats 3] [--threads N]
-        [--device cpu]
+        [--compare-set loss.checkpoint=true] [--compare-env NAME=VALUE] [--set loss.KEY=VALUE]
+        [--repeats 3] [--threads N] [--device cpu]
 
 ``--compare-set`` measures this tree a second time with other loss or camera settings (e.g. activation
-checkpointing, ``camera.model=learned_global`` in the ``ladder`` setting: rung d's step), in the same run.
+checkpointing, ``camera.model=learned_global`` in the ``ladder`` setting: rung d's step), in the same run;
+``--compare-env`` measures it again with extra environment variables (e.g. ``GLIBC_TUNABLES=...``).
 """
 
 from __future__ import annotations
@@ -208,10 +209,24 @@ def parse_sets(items: list[str]) -> dict:
     return out
 
 
-def run_child(src: Path, args: argparse.Namespace, sets: list[str] = ()) -> dict:
-    """:func:`measure` in a fresh process importing ``depth360`` from ``src``; it reports its own peak
-    resident memory (``self_rss``), so each version's figure excludes the others'."""
-    env = dict(os.environ, PYTHONPATH=str(src))
+def parse_env(items: list[str]) -> dict:
+    """``NAME=VALUE`` items -> ``{NAME: VALUE}``."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"--compare-env: expected NAME=VALUE, got {item!r}")
+        out[name] = value
+    return out
+
+
+def run_child(
+    src: Path, args: argparse.Namespace, sets: list[str] = (), extra_env: dict | None = None
+) -> dict:
+    """:func:`measure` in a fresh process importing ``depth360`` from ``src`` (with ``extra_env`` added to
+    its environment); it reports its own peak resident memory (``self_rss``), so each version's figure
+    excludes the others'."""
+    env = dict(os.environ, PYTHONPATH=str(src), **(extra_env or {}))
     if args.threads:
         env["OMP_NUM_THREADS"] = str(args.threads)
     cmd = [sys.executable, __file__, "--worker", "--setting", args.setting, "--repeats", str(args.repeats)]
@@ -246,6 +261,14 @@ def main() -> None:
         help="also measure this tree with these loss or camera settings, in the same run "
         "(e.g. loss.checkpoint=true, camera.model=learned_global)",
     )
+    parser.add_argument(
+        "--compare-env",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="also measure this tree with these environment variables, in the same run "
+        "(e.g. DEPTH360_MALLOC=reuse)",
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -256,9 +279,12 @@ def main() -> None:
         print(json.dumps(result))
         return
     parse_sets(args.set + args.compare_set)  # fail early on a malformed item
-    versions = [("this tree", REPO / "src", args.set)]
+    parse_env(args.compare_env)
+    versions = [("this tree", REPO / "src", args.set, None)]
     if args.compare_set:
-        versions.append((" ".join(args.compare_set), REPO / "src", args.set + args.compare_set))
+        versions.append((" ".join(args.compare_set), REPO / "src", args.set + args.compare_set, None))
+    if args.compare_env:
+        versions.append((" ".join(args.compare_env), REPO / "src", args.set, parse_env(args.compare_env)))
     tmp = None
     if args.compare:
         tmp = tempfile.mkdtemp(prefix="depth360_bench_")
@@ -268,9 +294,9 @@ def main() -> None:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        versions.append((args.compare, Path(tmp) / "src", []))
+        versions.append((args.compare, Path(tmp) / "src", [], None))
     try:
-        results = [(name, run_child(src, args, sets)) for name, src, sets in versions]
+        results = [(name, run_child(src, args, sets, env)) for name, src, sets, env in versions]
     finally:
         if tmp:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", tmp], check=False)
