@@ -267,7 +267,7 @@ def main() -> None:
         default=[],
         metavar="NAME=VALUE",
         help="also measure this tree with these environment variables, in the same run "
-        "(e.g. DEPTH360_MALLOC=reuse)",
+        "(e.g. DEPTH360_BENCH_REUSE_MEMORY=0 for the C library's allocator defaults)",
     )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -279,12 +279,12 @@ def main() -> None:
         print(json.dumps(result))
         return
     parse_sets(args.set + args.compare_set)  # fail early on a malformed item
-    parse_env(args.compare_env)
+    compare_env = parse_env(args.compare_env)
     versions = [("this tree", REPO / "src", args.set, None)]
     if args.compare_set:
         versions.append((" ".join(args.compare_set), REPO / "src", args.set + args.compare_set, None))
     if args.compare_env:
-        versions.append((" ".join(args.compare_env), REPO / "src", args.set, parse_env(args.compare_env)))
+        versions.append((" ".join(args.compare_env), REPO / "src", args.set, compare_env))
     tmp = None
     if args.compare:
         tmp = tempfile.mkdtemp(prefix="depth360_bench_")
