@@ -10,7 +10,12 @@ parameters and the back-projected points of both lenses) from a ``(B, 3, 128, 25
 * ``torchscript``: ``torch.jit.trace`` of the channels-last module, frozen (conv-bn folded, constant
   weights), saved, loaded and passed through ``torch.jit.optimize_for_inference`` (oneDNN fusions);
 * ``onnxruntime``: the ONNX export in onnxruntime (all graph optimisations, no thread spinning);
-  skipped when onnxruntime is not installed.
+  skipped when onnxruntime is not installed;
+* ``onnxruntime-int8``: the same export with its convolutions quantized to int8
+  (``python -m depth360.export format=onnx quantize=int8``; the camera head and the camera model stay
+  float), calibrated on ``--calibration`` frames (a folder of spherical images or a video) or, without
+  it, on the benchmark's noise batches (the speed does not depend on the ranges; the printed depth
+  difference does). Not in the default ``--variants``.
 
 ``--flip on`` is the evaluation's camera (the mean of an image's and its mirror image's camera: one
 more encoder pass per lens image); ``off`` predicts the camera from the image alone. Both concern the
@@ -42,7 +47,16 @@ from pathlib import Path
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from depth360.export import export_onnx, export_torchscript, load_torchscript, onnx_session, run_onnx
+from depth360.export import (
+    calibration_batches,
+    export_onnx,
+    export_torchscript,
+    load_torchscript,
+    onnx_session,
+    quantize_int8,
+    relative_depth_differences,
+    run_onnx,
+)
 from depth360.inference import Depth360Deploy, load_model, output_differences, reference_outputs
 from depth360.module import Depth360Module
 
@@ -99,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iters", type=int, default=4)
     p.add_argument("--warmup", type=int, default=2)
     p.add_argument("--variants", nargs="+", default=["eager", "eager+cl", "torchscript", "onnxruntime"])
+    p.add_argument(
+        "--calibration", default=None, help="frames for onnxruntime-int8's calibration (folder or video)"
+    )
+    p.add_argument("--calibration-count", type=int, default=16)
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore", category=FutureWarning)  # torch.jit's deprecation notices
 
@@ -157,25 +175,47 @@ def main(argv: list[str] | None = None) -> int:
 
                 runners["torchscript"] = script
             model.to(memory_format=torch.contiguous_format)
-            onnx_path = None
-            if "onnxruntime" in args.variants and ort_version:
+            sessions: dict[str, Path] = {}
+            int8 = "onnxruntime-int8" in args.variants
+            if ("onnxruntime" in args.variants or int8) and ort_version:
                 onnx_path = tmp / f"m_{flip}_{batch}.onnx"
                 export_onnx(Depth360Deploy(model).eval(), x, onnx_path)
+                if "onnxruntime" in args.variants:
+                    sessions["onnxruntime"] = onnx_path
+                if int8:
+                    frames = (
+                        calibration_batches(Path(args.calibration), model, batch, args.calibration_count)
+                        if args.calibration
+                        else [
+                            torch.rand(x.shape, generator=torch.Generator().manual_seed(i)).numpy()
+                            for i in (1, 2)
+                        ]
+                    )
+                    sessions["onnxruntime-int8"] = tmp / f"m_{flip}_{batch}.int8.onnx"
+                    quantize_int8(onnx_path, sessions["onnxruntime-int8"], frames)
+                    if args.calibration:  # check on a real batch, not on noise
+                        x = torch.from_numpy(frames[0])
+                        ref = reference_outputs(model, x)
             for threads in args.threads:
                 torch.set_num_threads(threads)
                 for name, fn in runners.items():
                     rows.append(dict(v=name, flip=flip, b=batch, t=threads, gf=gflops))
                     rows[-1]["wall"], rows[-1]["cpu"] = timed(fn, batch, args.iters, args.warmup)
-                if onnx_path is not None:
-                    sess = onnx_session(onnx_path, threads=threads, spinning=False)
+                for variant, path in sessions.items():
+                    sess = onnx_session(path, threads=threads, spinning=False)
                     if threads == args.threads[0]:
-                        diff = output_differences(ref, dict(zip(names, run_onnx(sess, x))))
-                        print(f"  onnxruntime flip={flip} batch={batch}: max abs diff {fmt(diff)}")
+                        got = dict(zip(names, run_onnx(sess, x)))
+                        diff = output_differences(ref, got)
+                        note = ""
+                        if variant.endswith("int8"):
+                            rel = relative_depth_differences(ref["depth"], got["depth"], ref["valid"].bool())
+                            note = f"; depth rel. difference median {rel['median']:.2%}, p95 {rel['p95']:.2%}"
+                        print(f"  {variant} flip={flip} batch={batch}: max abs diff {fmt(diff)}{note}")
 
                     def ort_run(s=sess, x=x):
                         return run_onnx(s, x)
 
-                    rows.append(dict(v="onnxruntime", flip=flip, b=batch, t=threads, gf=gflops))
+                    rows.append(dict(v=variant, flip=flip, b=batch, t=threads, gf=gflops))
                     rows[-1]["wall"], rows[-1]["cpu"] = timed(ort_run, batch, args.iters, args.warmup)
                 print(
                     f"  measured flip={flip} batch={batch} threads={threads} (load {os.getloadavg()[0]:.1f})"
@@ -190,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['v']} | {r['flip']} | {r['b']} | {r['t']} | {r['gf']:.2f} | {r['wall']:.1f} "
             f"| {ratio} | {r['cpu']:.1f} |"
         )
-    exported = [r for r in rows if r["v"] in ("torchscript", "onnxruntime")]
+    exported = [r for r in rows if r["v"] in ("torchscript", "onnxruntime", "onnxruntime-int8")]
     if exported:
         best = max(exported, key=lambda r: r["wall"])
         verdict = "meets" if best["wall"] >= TARGET else "misses"
@@ -200,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{best['cpu']:.1f} images per CPU-second, load average {os.getloadavg()[0]:.1f})"
         )
     return 0
+
+
+def noise_batches(x: torch.Tensor) -> list:
+    return [torch.rand(x.shape, generator=torch.Generator().manual_seed(i)).numpy() for i in (1, 2)]
 
 
 def fmt(diff: dict[str, float]) -> str:

@@ -496,6 +496,104 @@ def test_min_lookup_gives_the_same_values(trained):
     _check_diffs(output_differences(reference_outputs(model, x), dict(zip(wrapper.output_names, got))))
 
 
+# ------------------------------------------------------------------------------------------ int8
+def _eval(trained, sim_cache, tmp_path, *extra: str) -> dict[str, float]:
+    from depth360.eval import run
+
+    overrides = [f"ckpt={trained.ckpt}", "data_from_checkpoint=true", f"out={tmp_path}"]
+    overrides += [f"paths.output_dir={tmp_path}", f"paths.cache_dir={sim_cache}"]
+    return run(compose_tool("eval", [*overrides, "trainer.enable_progress_bar=false", *extra]))
+
+
+def test_int8_export_and_the_evaluation_of_exported_files(trained, frames, sim_cache, tmp_path):
+    """quantize=int8 writes a quantized graph (and keeps the float one); depth360.eval exported=<file>
+    reproduces the networks' numbers from the float export and stays close with the int8 one."""
+    pytest.importorskip("onnxruntime", reason="onnxruntime is not installed (pip install onnxruntime)")
+    import onnx
+
+    from depth360.export import run
+
+    out = tmp_path / "m.onnx"
+    calib = ["quantize=int8", f"calibration.input={frames[0].parent}", "calibration.count=4"]
+    # batch 3: the calibration's last batch and the evaluation's batches of 4 are padded
+    report = run(
+        compose_tool("export", [f"ckpt={trained.ckpt}", "format=onnx", f"out={out}", "batch_size=3", *calib])
+    )
+    q = report["quantize"]
+    assert q["calibration_frames"] == 6 and q["convs_int8"] >= 20 and q["convs_float"] == 0  # no head here
+    assert q["depth_rel_diff"]["p95"] <= 0.05 and q["depth_rel_diff"]["median"] > 0  # changed, slightly
+    ops = [n.op_type for n in onnx.load(str(out)).graph.node]
+    assert ops.count("QuantizeLinear") > 0 and ops.count("DequantizeLinear") > ops.count("Conv")
+    float_file = Path(q["float_file"])
+    assert float_file.name == "m.fp32.onnx" and "QuantizeLinear" not in [
+        n.op_type for n in onnx.load(str(float_file)).graph.node
+    ]
+    plain = _eval(trained, sim_cache, tmp_path / "e0")
+    from_float = _eval(trained, sim_cache, tmp_path / "e1", f"exported={float_file}")
+    from_int8 = _eval(trained, sim_cache, tmp_path / "e2", f"exported={out}")
+    assert set(from_float) == set(plain) == set(from_int8)
+    for key, value in plain.items():
+        assert from_float[key] == pytest.approx(value, rel=1e-4, abs=1e-5), key
+    assert from_int8["test/sim/abs_rel"] == pytest.approx(plain["test/sim/abs_rel"], abs=0.02)
+    assert from_int8["test/sim/abs_rel"] != plain["test/sim/abs_rel"]
+    assert json.loads((tmp_path / "e2" / "results.json").read_text())["exported"] == str(out)
+
+
+def test_int8_keeps_the_camera_head_in_float(tmp_path):
+    """With the paper's per-image head, the head's convs (and the flip pass's) stay float."""
+    pytest.importorskip("onnxruntime", reason="onnxruntime is not installed (pip install onnxruntime)")
+    import onnx
+
+    from depth360.export import export_onnx, quantize_int8
+    from depth360.module import Depth360Module
+
+    torch.manual_seed(0)
+    model = Depth360Module(lens_size=(64, 64), camera={"model": "learned"}).eval()
+    x = torch.rand(1, 3, 64, 128, generator=torch.Generator().manual_seed(0))
+    export_onnx(Depth360Deploy(model).eval(), x, tmp_path / "f.onnx")
+    info = quantize_int8(tmp_path / "f.onnx", tmp_path / "q.onnx", [x.numpy()])
+    graph = onnx.load(str(tmp_path / "q.onnx")).graph
+    produced_by = {o: n.op_type for n in graph.node for o in n.output}
+    weights = {
+        n.input[1]: produced_by.get(n.input[1], "initializer") for n in graph.node if n.op_type == "Conv"
+    }
+    head = [op for name, op in weights.items() if name.startswith("camera.")]
+    rest = [op for name, op in weights.items() if not name.startswith("camera.")]
+    assert head and set(head) == {"initializer"} and info["convs_float"] == 6  # 3 convs, image + mirror
+    assert rest and set(rest) == {"DequantizeLinear"}
+
+
+def test_int8_and_exported_bad_inputs_are_errors(trained, frames, tmp_path):
+    pytest.importorskip("onnxruntime", reason="onnxruntime is not installed (pip install onnxruntime)")
+    from depth360.export import run
+    from depth360.exported import ExportedViews
+
+    base = [f"ckpt={trained.ckpt}", f"out={tmp_path / 'm.onnx'}"]
+    with pytest.raises(ValueError, match=r"quantize=int8: calibration\.input: expected spherical images"):
+        run(compose_tool("export", [*base, "format=onnx", "quantize=int8"]))
+    with pytest.raises(ValueError, match="quantize=int8: needs format=onnx"):
+        run(compose_tool("export", [*base, "format=torchscript", "quantize=int8"]))
+    with pytest.raises(ValueError, match=r"quantize: expected null or 'int8', got 'int4'"):
+        run(compose_tool("export", [*base, "format=onnx", "quantize=int4"]))
+    folder = tmp_path / "calib"
+    folder.mkdir()
+    (folder / "000.png").write_bytes(frames[0].read_bytes())
+    (folder / "001.png").write_bytes(b"not a png")
+    calib = ["format=onnx", "quantize=int8", f"calibration.input={folder}"]
+    with pytest.raises(DataError, match=r"calibration\.input: .*001\.png"):
+        run(compose_tool("export", [*base, *calib]))
+    model = load_model(trained.ckpt)
+    with pytest.raises(FileNotFoundError, match=r"exported: no such file: .*nope\.onnx"):
+        ExportedViews(tmp_path / "nope.onnx", model)
+    from depth360.export import export_onnx
+    from depth360.module import Depth360Module
+
+    other = Depth360Module(lens_size=(64, 96)).eval()
+    export_onnx(Depth360Deploy(other).eval(), torch.rand(1, 3, 64, 192), tmp_path / "other.onnx")
+    with pytest.raises(ValueError, match=r"exported: .*other\.onnx takes images of shape \[1, 3, 64, 192\]"):
+        ExportedViews(tmp_path / "other.onnx", model)
+
+
 # ------------------------------------------------------------------------------------------ bad input
 def test_missing_checkpoint_is_an_error_naming_it(tmp_path, sim_cache):
     from depth360 import eval as eval_tool

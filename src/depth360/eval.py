@@ -7,8 +7,10 @@ metrics without and with median scaling, on floor pixels where the data have flo
 camera's ray-angle error where the true camera is known, ATE for pose test sets. So they are the
 numbers ``train.py`` prints for the same weights and data.
 
-``evaluation.*`` overrides the checkpoint's evaluation settings (``min_depth``, ``max_depth``,
-``median_scaling``, ``camera_error_size``), ``camera.*`` its settings that do not change the weights
+``exported=<file.onnx | file.pt>`` takes the predictions from an export of the checkpoint
+(:mod:`depth360.exported`; e.g. an int8 ONNX file) instead of its networks. ``evaluation.*``
+overrides the checkpoint's evaluation settings (``min_depth``, ``max_depth``, ``median_scaling``,
+``camera_error_size``), ``camera.*`` its settings that do not change the weights
 (``flip_average_at_eval``). ``data_from_checkpoint=true`` takes the data config of the training run
 instead of the ``data`` group. The table is printed and written, with every metric, to
 ``results.md`` / ``results.json`` in ``out`` (default: the checkpoint's folder).
@@ -27,6 +29,7 @@ import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from depth360.evaluation import run_test
+from depth360.exported import ExportedViews
 from depth360.inference import CONF_DIR, checkpoint_path, checkpoint_run_config, load_model
 from depth360.metrics import format_table
 
@@ -78,6 +81,9 @@ def run(cfg: DictConfig) -> dict[str, float]:
     evaluation = OmegaConf.to_container(cfg.evaluation, resolve=True) if cfg.get("evaluation") else None
     camera = OmegaConf.to_container(cfg.camera, resolve=True) if cfg.get("camera") else None
     model = load_model(ckpt, evaluation=evaluation, camera=camera)
+    if cfg.get("exported"):
+        # The test loop's predictions come from the deployed file; everything else is the module's.
+        model.predict_eval_views = ExportedViews(str(cfg.exported), model, cfg.get("threads"))
     data = data_config(cfg, ckpt, model.lens_size)
     L.seed_everything(cfg.seed, workers=True)
     datamodule = hydra.utils.instantiate(data, _convert_="all")
@@ -102,6 +108,7 @@ def run(cfg: DictConfig) -> dict[str, float]:
             )
         },
         "flip_average_at_eval": model.camera_cfg.flip_average_at_eval,
+        "exported": str(cfg.exported) if cfg.get("exported") else None,
         "wall_s": round(time.time() - start, 2),
     }
     files = write_results(out, results, table, meta)

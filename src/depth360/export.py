@@ -40,7 +40,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from depth360.data.io import read_image
+from depth360.data.io import DataError, read_image
 from depth360.inference import (
     CONF_DIR,
     Depth360Deploy,
@@ -170,6 +170,94 @@ def run_onnx(session, image: torch.Tensor) -> tuple[np.ndarray, ...]:
     return tuple(session.run(None, {name: image.cpu().numpy().astype(np.float32)}))
 
 
+# ---------------------------------------------------------------------------------------- int8
+# The camera head's convs stay in float: the lens is a handful of numbers that every back-projected
+# point depends on, and the head is well under 1 % of the graph's arithmetic.
+FLOAT_PREFIXES = ("camera.",)
+
+
+def calibration_batches(source: Path, model, batch: int, count: int, frame_step: int = 1) -> list[np.ndarray]:
+    """``count`` frames of ``source`` (an image, a folder of images or a video) as ``(batch, 3, h, L w)``
+    float32 arrays in the export's input layout: the activation ranges of the int8 graph come from
+    them. A frame that cannot be read is an error naming it (a calibration set is never thinned
+    silently); the last batch is padded by repeating its frames."""
+    from depth360.predict import input_kind, iter_frames
+
+    if count < 1:
+        raise ValueError(f"calibration.count: expected >= 1, got {count}")
+    _, frames = iter_frames(source, input_kind(source), frame_step=frame_step, max_frames=count)
+    images = []
+    for frame in frames:
+        if frame.image is None:
+            raise DataError(f"calibration.input: {frame.error}")
+        check_aspect(frame.image.shape, model, f"calibration.input: {source} ({frame.name})")
+        images.append(lenses_to_spherical(spherical_to_lenses(frame.image, model)).numpy())
+    out = []
+    for start in range(0, len(images), batch):
+        chunk = images[start : start + batch]
+        chunk += [chunk[i % len(chunk)] for i in range(batch - len(chunk))]
+        out.append(np.stack(chunk).astype(np.float32))
+    return out
+
+
+def quantize_int8(fp32: Path, out: Path, batches: list[np.ndarray]) -> dict[str, Any]:
+    """Static int8 quantization of the convolutions of the ONNX file ``fp32`` into ``out``.
+
+    onnxruntime's QDQ format: weights int8 per output channel, activations uint8 with ranges from the
+    calibration ``batches`` (min-max), every Conv except those of :data:`FLOAT_PREFIXES`; the rest of
+    the graph (the camera model, the back-projection) stays in float. Returns what was quantized.
+    """
+    import onnx
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+
+    graph = onnx.load(str(fp32), load_external_data=False).graph
+    name = graph.input[0].name
+    convs = [n for n in graph.node if n.op_type == "Conv"]
+    keep_float = [n.name for n in convs if n.input[1].startswith(FLOAT_PREFIXES)]
+
+    class Frames(CalibrationDataReader):
+        def __init__(self) -> None:
+            self._it = iter(batches)
+
+        def get_next(self) -> dict[str, np.ndarray] | None:
+            x = next(self._it, None)
+            return None if x is None else {name: x}
+
+    root = logging.getLogger()
+    level = root.level
+    root.setLevel(logging.ERROR)  # the quantizer's generic pre-processing hint on the root logger
+    try:
+        quantize_static(
+            str(fp32),
+            str(out),
+            Frames(),
+            quant_format=QuantFormat.QDQ,
+            op_types_to_quantize=["Conv"],
+            nodes_to_exclude=keep_float,
+            per_channel=True,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+        )
+    finally:
+        root.setLevel(level)
+    return {
+        "scheme": "int8 QDQ: Conv weights per channel (int8), activations uint8 (min-max calibration)",
+        "convs_int8": len(convs) - len(keep_float),
+        "convs_float": len(keep_float),
+        "calibration_frames": int(sum(len(b) for b in batches)),
+    }
+
+
+def relative_depth_differences(reference: torch.Tensor, depth: np.ndarray, valid: torch.Tensor) -> dict:
+    """Median and 95th percentile of ``|d - d_ref| / d_ref`` over the reference's valid pixels."""
+    ref = reference[valid]
+    rel = (torch.as_tensor(depth)[valid] - ref).abs() / ref.clamp_min(1e-6)
+    if rel.numel() == 0:
+        return {"median": 0.0, "p95": 0.0}
+    q = torch.quantile(rel.double()[:: max(1, rel.numel() // 1_000_000)], torch.tensor([0.5, 0.95]).double())
+    return {"median": float(q[0]), "p95": float(q[1])}
+
+
 # ---------------------------------------------------------------------------------------- the tool
 def example_input(model, cfg: DictConfig) -> torch.Tensor:
     """The check's input: ``sample`` (an image file, repeated over the batch) or seeded noise."""
@@ -195,12 +283,34 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     ckpt = checkpoint_path(cfg.ckpt)
     if cfg.get("threads"):
         torch.set_num_threads(int(cfg.threads))
+    quantize = cfg.get("quantize")
+    if quantize not in (None, "int8"):
+        raise ValueError(f"quantize: expected null or 'int8', got {quantize!r}")
+    if quantize and fmt != "onnx":
+        raise ValueError(f"quantize=int8: needs format=onnx (onnxruntime's int8 kernels), got format={fmt}")
     flip = cfg.get("flip_average")
     model = load_model(ckpt, camera={"flip_average_at_eval": None if flip is None else bool(flip)})
     out = Path(str(cfg.out)).expanduser() if cfg.get("out") else ckpt.with_suffix(SUFFIX[fmt])
     out.parent.mkdir(parents=True, exist_ok=True)
     wrapper = Depth360Deploy(model, lookup=cfg.get("lookup")).eval()
-    example = example_input(model, cfg)
+    calibration = None
+    if quantize:
+        source = cfg.calibration.get("input")
+        if not source:
+            raise ValueError(
+                "quantize=int8: calibration.input: expected spherical images of the deployment (an image "
+                "folder or a video); the int8 activation ranges are measured on them"
+            )
+        calibration = calibration_batches(
+            Path(str(source)).expanduser(),
+            model,
+            int(cfg.batch_size),
+            int(cfg.calibration.count),
+            int(cfg.calibration.frame_step),
+        )
+    # Without a sample, an int8 export is checked on real frames (its calibration's first batch).
+    use_frames = calibration is not None and not cfg.get("sample")
+    example = torch.from_numpy(calibration[0]) if use_frames else example_input(model, cfg)
     start = time.time()
     report: dict[str, Any] = {
         "format": fmt,
@@ -233,10 +343,13 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         if cfg.optimize:  # what a deployment runs: the loaded file, optimised for inference
             optimized = run_torchscript(load_torchscript(out, optimize=True), example)
     else:
-        info = export_onnx(wrapper, example, out, opset=int(cfg.opset))
+        float_out = out.with_name(out.stem + ".fp32" + out.suffix) if quantize else out
+        info = export_onnx(wrapper, example, float_out, opset=int(cfg.opset))
         report["lookup"] = info["lookup"]
         report["notes"] += info["notes"]
         report["opset"] = int(cfg.opset)
+        if calibration is not None:
+            report["quantize"] = {**quantize_int8(float_out, out, calibration), "float_file": str(float_out)}
         try:
             session = onnx_session(out, cfg.get("threads"))
         except ImportError:
@@ -250,7 +363,12 @@ def run(cfg: DictConfig) -> dict[str, Any]:
             raise RuntimeError(
                 f"format={fmt}: the export returns {len(outputs)} outputs, expected {wrapper.output_names}"
             )
-        diffs = output_differences(reference, dict(zip(wrapper.output_names, outputs)))
+        named = dict(zip(wrapper.output_names, outputs))
+        if quantize:
+            _check_quantized(report, reference, named, cfg.quantize_tolerance)
+            Path(str(out) + ".json").write_text(json.dumps(report, indent=2))
+            return report
+        diffs = output_differences(reference, named)
         if optimized is not None:
             opt = output_differences(reference, dict(zip(wrapper.output_names, optimized)))
             report["max_abs_diff_saved"] = diffs
@@ -271,6 +389,31 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         print(f"depth360.export: {fmt} -> {out} (not checked)")
     Path(str(out) + ".json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _check_quantized(report: dict, reference: dict, outputs: dict, tolerance: DictConfig) -> None:
+    """An int8 graph is checked against the float model by how far its depth moves (relative, over the
+    valid pixels) and its camera outputs (max abs), not by float round-off."""
+    depth = relative_depth_differences(reference["depth"], outputs["depth"], reference["valid"].bool())
+    diffs = output_differences(reference, outputs)
+    camera = {k: v for k, v in diffs.items() if k not in ("depth", "points", "points_rel", "valid")}
+    report["quantize"].update(depth_rel_diff=depth, camera_max_abs_diff=camera, tolerance=dict(tolerance))
+    print(
+        f"depth360.export: onnx int8 -> {report['file']}\n  depth vs float: median {depth['median']:.2%}, "
+        f"95th percentile {depth['p95']:.2%}; camera max abs diff: "
+        + ", ".join(f"{k} {v:.2e}" for k, v in camera.items())
+    )
+    bad = []
+    if depth["p95"] > float(tolerance.depth_p95):
+        bad.append(f"depth's 95th-percentile relative difference {depth['p95']:.3g} > {tolerance.depth_p95}")
+    bad += [f"{k} {v:.3g} > {tolerance.camera}" for k, v in camera.items() if v > float(tolerance.camera)]
+    if bad:
+        Path(report["file"] + ".json").write_text(json.dumps(report, indent=2))
+        raise RuntimeError(
+            "quantize=int8: the int8 graph differs from the float model beyond quantize_tolerance: "
+            + "; ".join(bad)
+            + " (calibrate on more frames of the deployment, or export without quantize)"
+        )
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="export")

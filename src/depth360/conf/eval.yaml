@@ -13,6 +13,11 @@ seed: 0
 ckpt: ???
 # Where results.md / results.json go; null: beside the checkpoint.
 out: null
+# An export of the checkpoint (.onnx in onnxruntime, .pt TorchScript) whose outputs replace the networks'
+# predictions (the numbers of the deployed file, e.g. an int8 export); null evaluates the networks.
+exported: null
+# Intra-op threads of the export's runtime (null: its default).
+threads: null
 # Use the training run's data config (found beside the checkpoint) instead of the `data` group.
 data_from_checkpoint: false
 # Overrides of the checkpoint's evaluation settings (null keeps the checkpoint's), e.g.

@@ -32,3 +32,16 @@ lookup: null
 flip_average: null
 # Torch / onnxruntime intra-op threads (null: the library default).
 threads: null
+# int8: onnxruntime static quantization of the convolutions (format=onnx; the camera head and the camera
+# model stay float). The float graph is kept beside as <out stem>.fp32.onnx. The activation ranges come
+# from `calibration`: frames of the deployment (an image folder, an image or a video).
+quantize: null
+calibration:
+  input: null
+  count: 32
+  frame_step: 1
+# The int8 check against the float model: 95th percentile of the relative depth difference over the
+# valid pixels, and the max abs difference of each camera output.
+quantize_tolerance:
+  depth_p95: 0.05
+  camera: 0.01
