@@ -172,7 +172,7 @@ def run_onnx(session, image: torch.Tensor) -> tuple[np.ndarray, ...]:
 
 # ---------------------------------------------------------------------------------------- int8
 # The camera head's convs stay in float: the lens is a handful of numbers that every back-projected
-# point depends on, and the head is well under 1 % of the graph's arithmetic.
+# point depends on, and the head is about 2 % of the graph's arithmetic (its maps are 4x4 and smaller).
 FLOAT_PREFIXES = ("camera.",)
 
 
