@@ -469,6 +469,20 @@ def test_torchscript_export_matches_eager(trained, frames, tmp_path):
         got = load_torchscript(out)(x)
     _check_diffs(output_differences(reference_outputs(model, x), dict(zip(report["outputs"], got))))
     assert got[0].shape == (2, 2, 64, 64) and got[1].shape == (2, 2, 3, 64, 64) and got[3].shape == (2, 2, 33)
+    # What depth360.eval exported=<file> feeds the test loop: the networks' views, from the file; three
+    # images through a batch-2 export (the last batch padded).
+    from depth360.exported import ExportedViews
+
+    lenses = torch.rand(3, 2, 3, 64, 64, generator=torch.Generator().manual_seed(4))
+    views = ExportedViews(out, model)(lenses)
+    with torch.inference_mode():
+        expected = model.predict_eval_views(lenses)
+    for got_view, want in zip(views[:3], expected[:3]):
+        assert got_view.shape == want.shape and torch.allclose(got_view, want, atol=TOL, rtol=TOL)
+    for got_cam, want_cam in zip(views[3], expected[3]):
+        assert torch.allclose(got_cam.o, want_cam.o, atol=TOL) and torch.allclose(
+            got_cam.b, want_cam.b, atol=TOL
+        )
 
 
 def test_onnx_export_matches_eager(trained, tmp_path):
