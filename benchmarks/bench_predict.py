@@ -186,10 +186,7 @@ def main(argv: list[str] | None = None) -> int:
                     frames = (
                         calibration_batches(Path(args.calibration), model, batch, args.calibration_count)
                         if args.calibration
-                        else [
-                            torch.rand(x.shape, generator=torch.Generator().manual_seed(i)).numpy()
-                            for i in (1, 2)
-                        ]
+                        else noise_batches(x)
                     )
                     sessions["onnxruntime-int8"] = tmp / f"m_{flip}_{batch}.int8.onnx"
                     quantize_int8(onnx_path, sessions["onnxruntime-int8"], frames)

@@ -76,9 +76,13 @@ def export_torchscript(
     return torch.jit.freeze(traced.eval()) if optimize else traced
 
 
-def load_torchscript(path: str | Path, *, optimize: bool = True) -> torch.jit.ScriptModule:
-    """A saved export, optimised for CPU inference (``torch.jit.optimize_for_inference``) when asked."""
-    module = torch.jit.load(str(path), map_location="cpu").eval()
+def load_torchscript(
+    path: str | Path, *, optimize: bool = True, extra_files: dict[str, Any] | None = None
+) -> torch.jit.ScriptModule:
+    """A saved export, optimised for CPU inference (``torch.jit.optimize_for_inference``) when asked;
+    ``extra_files`` (name -> "") is filled with the archive's extra files (``depth360.json``)."""
+    kwargs = {} if extra_files is None else {"_extra_files": extra_files}
+    module = torch.jit.load(str(path), map_location="cpu", **kwargs).eval()
     return torch.jit.optimize_for_inference(module) if optimize else module
 
 
@@ -366,25 +370,24 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         named = dict(zip(wrapper.output_names, outputs))
         if quantize:
             _check_quantized(report, reference, named, cfg.quantize_tolerance)
-            Path(str(out) + ".json").write_text(json.dumps(report, indent=2))
-            return report
-        diffs = output_differences(reference, named)
-        if optimized is not None:
-            opt = output_differences(reference, dict(zip(wrapper.output_names, optimized)))
-            report["max_abs_diff_saved"] = diffs
-            diffs = {k: max(v, opt[k]) for k, v in diffs.items()}
-        report["max_abs_diff"] = diffs
-        bad = {k: v for k, v in diffs.items() if v > report["tolerance"] and k != "points_rel"}
-        print(
-            f"depth360.export: {fmt} -> {out}\n  lookup={report['lookup']}  max abs diff vs eager: "
-            + ", ".join(f"{k} {v:.2e}" for k, v in diffs.items())
-        )
-        if bad:
-            Path(str(out) + ".json").write_text(json.dumps(report, indent=2))
-            raise RuntimeError(
-                f"format={fmt}: the export differs from the eager model beyond tolerance "
-                f"{report['tolerance']:g}: " + ", ".join(f"{k} {v:.3g}" for k, v in bad.items())
+        else:
+            diffs = output_differences(reference, named)
+            if optimized is not None:
+                opt = output_differences(reference, dict(zip(wrapper.output_names, optimized)))
+                report["max_abs_diff_saved"] = diffs
+                diffs = {k: max(v, opt[k]) for k, v in diffs.items()}
+            report["max_abs_diff"] = diffs
+            bad = {k: v for k, v in diffs.items() if v > report["tolerance"] and k != "points_rel"}
+            print(
+                f"depth360.export: {fmt} -> {out}\n  lookup={report['lookup']}  max abs diff vs eager: "
+                + ", ".join(f"{k} {v:.2e}" for k, v in diffs.items())
             )
+            if bad:
+                Path(str(out) + ".json").write_text(json.dumps(report, indent=2))
+                raise RuntimeError(
+                    f"format={fmt}: the export differs from the eager model beyond tolerance "
+                    f"{report['tolerance']:g}: " + ", ".join(f"{k} {v:.3g}" for k, v in bad.items())
+                )
     else:
         print(f"depth360.export: {fmt} -> {out} (not checked)")
     Path(str(out) + ".json").write_text(json.dumps(report, indent=2))

@@ -16,6 +16,8 @@ import numpy as np
 import torch
 
 from depth360.cameras import AxisymmetricCamera, CameraModel, ParametricCamera, PinholeCamera
+from depth360.export import load_torchscript, onnx_session, run_onnx, run_torchscript
+from depth360.inference import lenses_to_spherical
 from depth360.module import Depth360Module
 
 SUFFIXES = (".onnx", ".pt")
@@ -35,8 +37,6 @@ class ExportedViews:
     """
 
     def __init__(self, path: str | Path, module: Depth360Module, threads: int | None = None) -> None:
-        from depth360.export import load_torchscript, onnx_session
-
         self.path = Path(path).expanduser()
         if not self.path.is_file():
             raise FileNotFoundError(f"exported: no such file: {self.path}")
@@ -52,13 +52,12 @@ class ExportedViews:
             shape = list(inp.shape)
         else:
             extra = {"depth360.json": ""}
-            torch.jit.load(str(self.path), map_location="cpu", _extra_files=extra)
+            self._module = load_torchscript(self.path, extra_files=extra)
             meta = json.loads(extra["depth360.json"] or "{}")
             if "input" not in meta:
                 raise ValueError(
                     f"exported: {self.path} has no depth360.json metadata (not a depth360 export)"
                 )
-            self._module = load_torchscript(self.path)
             self.names, shape = list(meta["outputs"]), list(meta["input"]["shape"])
         if shape[1:] != [3, h, self.n_lenses * w]:
             raise ValueError(
@@ -69,11 +68,9 @@ class ExportedViews:
 
     def _run(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.path.suffix == ".onnx":
-            name = self._session.get_inputs()[0].name
-            out = self._session.run(None, {name: x.numpy().astype(np.float32)})
+            out = run_onnx(self._session, x)
             return {k: torch.from_numpy(np.asarray(v)) for k, v in zip(self.names, out)}
-        with torch.no_grad():
-            return dict(zip(self.names, self._module(x)))
+        return dict(zip(self.names, run_torchscript(self._module, x)))
 
     def cameras(self, out: dict[str, torch.Tensor]) -> list[CameraModel]:
         """One camera batch per lens from the export's camera outputs."""
@@ -92,8 +89,8 @@ class ExportedViews:
     def __call__(
         self, images: torch.Tensor, intrinsics: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, list[CameraModel]]:
-        b, n, c, h, w = images.shape
-        x = images.detach().float().cpu().permute(0, 2, 3, 1, 4).reshape(b, c, h, n * w)
+        b, h, w = images.shape[0], *images.shape[-2:]
+        x = lenses_to_spherical(images.detach().float().cpu())
         parts: list[dict[str, torch.Tensor]] = []
         for start in range(0, b, self.batch_size):
             chunk = x[start : start + self.batch_size]
