@@ -100,6 +100,9 @@ def final_state(path: Path) -> dict:
     """Every tensor and counter of a checkpoint that the continuation of training depends on."""
     ck = _load(path)
     state = dict(_tensors(ck["state_dict"], "model"))
+    # With weight averaging the state_dict is the average; the weights training goes on from are here.
+    state.update(_tensors(ck.get("current_model_state", {}), "current"))
+    state.update(_tensors(ck.get("averaging_state", {}), "averaging"))
     state.update(_tensors(ck["optimizer_states"], "optimizer"))
     scalars = {
         "epoch": ck["epoch"],
@@ -172,6 +175,29 @@ def test_resume_mid_epoch_is_exact(uninterrupted, sim_cache, tmp_path):
     assert loss_log(first, second) == full
     # The best-by-validation checkpoint (validation at step 4) is kept beside last.ckpt.
     assert (uninterrupted / "checkpoints" / "step000004.ckpt").is_file()
+
+
+EMA = [
+    "callbacks=ema",
+    "callbacks.weight_averaging.decay=0.5",
+    "callbacks.weight_averaging.update_starting_at_step=1",
+]
+
+
+def test_resume_with_weight_averaging_is_exact(sim_cache, tmp_path):
+    """With the weights' moving average on, a checkpoint holds the average (what validation and the
+    test use) and the current weights, and resuming continues both: 3 + 3 steps == 6, bit for bit."""
+    whole, first, second = tmp_path / "whole", tmp_path / "first", tmp_path / "second"
+    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}"], whole, sim_cache)
+    ck = _load(_ckpt(whole))
+    averaged, current = ck["state_dict"], ck["current_model_state"]
+    assert averaged.keys() == current.keys()
+    moved = [k for k, v in averaged.items() if v.is_floating_point() and not torch.equal(v, current[k])]
+    assert moved, "the checkpoint's state_dict is the current weights, not their average"
+    assert int(ck["averaging_state"]["n_averaged"]) == STEPS - 1  # updates from step index 1 on
+    run_train([*RUN, *EMA, "trainer.max_steps=3"], first, sim_cache)
+    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}", f"ckpt_path={_ckpt(first)}"], second, sim_cache)
+    assert_same_state(_ckpt(whole), _ckpt(second))
 
 
 @pytest.mark.parametrize(

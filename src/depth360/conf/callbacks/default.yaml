@@ -25,3 +25,5 @@ lr_monitor:
 dashboard:
   _target_: depth360.dashboard.DashboardPanels
   every_n_steps: null
+# Off here; `callbacks=ema` (callbacks/ema.yaml) evaluates a moving average of the weights.
+weight_averaging: null
