@@ -2,12 +2,15 @@
 
     python scripts/jbimg_landscape.py [--root <GS-style sim sequences>] [--sizes 64 128] [--n-g 1 5]
     python scripts/jbimg_landscape.py --lens --sizes 64 128 --n-g 5      # the lens instead of depth
+    python scripts/jbimg_landscape.py --sizes 128 --n-g 5 --automask on --pose-from <run>/checkpoints/<ckpt>
 
 Evaluates J_bimg with the true lens and the reference pose on test-scene samples of the clean `sim`
 domain (the `ladder` preset's sequences, generated on first use) for GT depth, GT scaled by 0.5 and
 2, GT blurred (structure removed) and a constant, at each lens size, frame gap and auto-mask setting,
-and prints a markdown table with each variant's excess over GT. With ``--lens``: J_bimg at the GT
-ranges for the true lens and perturbed ones (depth360.sim.landscape.lens_variants, auto-masking on).
+and prints a markdown table with each variant's excess over GT. ``--pose-from``: the same with a
+trained run's f_pose motion in place of the reference (how much of the depth signal its pose leaves).
+With ``--lens``: J_bimg at the GT ranges for the true lens and perturbed ones
+(depth360.sim.landscape.lens_variants, auto-masking on).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ def main() -> None:
     ap.add_argument("--automask", choices=["off", "on", "both"], default="both")
     ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     ap.add_argument("--lens", action="store_true", help="vary the lens at the GT ranges instead of depth")
+    ap.add_argument("--pose-from", metavar="CKPT", default=None, help="a trained run's f_pose motion")
     args = ap.parse_args()
     torch.set_num_threads(2)
     root = args.root
@@ -48,6 +52,8 @@ def main() -> None:
     for size in args.sizes:
         for n_g in args.n_g:
             batch, lenses = load_batch(root, args.split, size, n_g, args.samples)
+            if args.pose_from:
+                batch = dict(batch, T_ref=learned_motion(args.pose_from, batch))
             for automask in masks:
                 vals = landscape(batch, lenses, automask=automask)
                 gt = vals["gt"]
@@ -58,7 +64,17 @@ def main() -> None:
                     f"| {size} | {n_g} | {'on' if automask else 'off'} | " + " | ".join(cells) + " |",
                     flush=True,
                 )
-    print(f"\n{args.samples} samples of {root} ({args.split}), {time.time() - start:.0f} s")
+    pose = f"f_pose of {args.pose_from}" if args.pose_from else "reference pose"
+    print(f"\n{args.samples} samples of {root} ({args.split}), {pose}, {time.time() - start:.0f} s")
+
+
+def learned_motion(ckpt: str, batch: dict) -> torch.Tensor:
+    """``(B, S, 4, 4)`` T_AB of a trained run's pose network for the batch's targets and sources."""
+    from depth360.module import Depth360Module
+
+    model = Depth360Module.load_from_checkpoint(ckpt, map_location="cpu").eval()
+    with torch.no_grad():
+        return model.predict_poses(batch["target"], batch["sources"], batch["source_offsets"])
 
 
 def lens_table(root, args) -> None:

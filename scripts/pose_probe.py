@@ -2,12 +2,17 @@
 
     python scripts/pose_probe.py [--steps 800] [--lr 5e-4] [--output-scale 0.01] [--gap-scaled]
         [--batch 4] [--cache-dir data_cache]
+    python scripts/pose_probe.py --eval <run>/checkpoints/<ckpt> [--split test] [--samples 96]
 
 Trains a fresh f_pose on J_pose (the velocity-integrated relative poses of the `ladder` preset's clean
 training sequences, one source on each side of each target within +-5 frames, the 360 view at half
 resolution as rung b) and prints, every 25 steps, the window's mean J_pose beside the zero-motion
 level (J_pose of the identity pose on the same samples). ``--gap-scaled`` multiplies the predicted
 motion by the frame gap (a per-frame velocity); ``--output-scale`` replaces monodepth2's 0.01.
+
+``--eval``: instead, a trained run's f_pose against the reference motion on ``--samples`` items of a
+split of the same sequences (both sources of each), as a markdown table of the median errors
+(depth360.metrics.relative_pose_errors) over all pairs and by how far the robot turned.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from torch.utils.data import DataLoader
 from depth360.data import GSSequenceDataset
 from depth360.geometry.transforms import invert_transform, pose_from_axis_angle
 from depth360.losses.pose import pose_loss
+from depth360.metrics import relative_pose_errors
 from depth360.nets import pose as pose_nets
 from depth360.sim import ensure_builtin
 
@@ -34,8 +40,14 @@ def main() -> None:
     ap.add_argument("--output-scale", type=float, default=None)
     ap.add_argument("--gap-scaled", action="store_true")
     ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
+    ap.add_argument("--eval", metavar="CKPT", default=None, help="a trained run's pose net instead")
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--samples", type=int, default=96)
     args = ap.parse_args()
     torch.manual_seed(0)
+    if args.eval:
+        evaluate(args)
+        return
     if args.output_scale is not None:
         pose_nets._POSE_SCALE = args.output_scale
     root = ensure_builtin("ladder", cache_dir=args.cache_dir).gs_sim_root
@@ -76,6 +88,38 @@ def main() -> None:
             took = time.time() - start
             print(f"step {step}: J_pose {j:.4f}  zero-motion {z:.4f}  ({took:.0f} s)", flush=True)
             window = []
+
+
+#: ``|reference yaw|`` bins (degrees) of the evaluation table.
+YAW_BINS = ((0, 2), (2, 5), (5, 10), (10, 180))
+
+
+def evaluate(args) -> None:
+    from depth360.module import Depth360Module
+
+    model = Depth360Module.load_from_checkpoint(args.eval, map_location="cpu").eval()
+    root = ensure_builtin("ladder", cache_dir=args.cache_dir).gs_sim_root
+    data = GSSequenceDataset(
+        root, args.split, model.lens_size, mode="train", n_g=5, m_r=1, source_frames="both"
+    )
+    picked = torch.randperm(len(data), generator=torch.Generator().manual_seed(0))[: args.samples].tolist()
+    parts = []
+    with torch.no_grad():
+        for batch in DataLoader(torch.utils.data.Subset(data, picked), batch_size=8):
+            T = model.predict_poses(batch["target"], batch["sources"], batch["source_offsets"])
+            parts.append(relative_pose_errors(T.flatten(0, 1), batch["T_ref"].flatten(0, 1)))
+    errs = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+    turn = errs["target_yaw_deg"].abs()
+    keys = ("rotation_deg", "yaw_deg", "tilt_deg", "translation_m", "translation_ratio")
+    print(f"{args.eval}: {len(turn)} pairs of the {args.split} split, median errors")
+    print("| pairs | n | " + " | ".join(keys) + " |")
+    print("|---" * (len(keys) + 2) + "|")
+    rows = [("all", torch.ones_like(turn, dtype=torch.bool))]
+    rows += [(f"turn {lo}-{hi} deg", (turn >= lo) & (turn < hi)) for lo, hi in YAW_BINS]
+    for name, sel in rows:
+        if sel.any():
+            cells = [f"{errs[k][sel].nanmedian():.3f}" for k in keys]
+            print(f"| {name} | {int(sel.sum())} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -219,3 +219,29 @@ def test_bad_input():
     cam = AxisymmetricCamera.from_network(torch.rand(1, 68))
     with pytest.raises(ValueError, match=r"points: expected shape \(1, 3, N\)"):
         sparse_depth(cam, torch.ones(1, 3, 4, 4), 8, 8)
+
+
+def test_relative_pose_errors_split_a_robot_turn_from_tilt():
+    from depth360.metrics import relative_pose_errors
+
+    rig = CameraRig()
+    # The robot turns 20 degrees while driving 0.3 m; the prediction turns 15 degrees and drives 0.6 m.
+    turn = math.radians(20.0)
+    ref = rig.camera_motion(se2_to_matrix(torch.tensor([[0.3, 0.0, turn]], dtype=torch.float64)))
+    pred = rig.camera_motion(
+        se2_to_matrix(torch.tensor([[0.6, 0.0, math.radians(15.0)]], dtype=torch.float64))
+    )
+    e = relative_pose_errors(pred, ref)
+    assert float(e["target_yaw_deg"].abs()) == pytest.approx(20.0)
+    assert float(e["yaw_deg"]) == pytest.approx(5.0) and float(e["tilt_deg"]) == pytest.approx(0.0, abs=1e-9)
+    assert float(e["rotation_deg"]) == pytest.approx(5.0)
+    assert float(e["translation_ratio"]) == pytest.approx(float(pred[0, :3, 3].norm() / ref[0, :3, 3].norm()))
+    # A pitch of the lens (about its x axis) is tilt, not yaw.
+    pitched = pose_from_axis_angle(torch.tensor([[0.05, 0.0, 0.0]], dtype=torch.float64), torch.zeros(1, 3))
+    e = relative_pose_errors(pitched @ ref, ref)
+    assert float(e["tilt_deg"]) == pytest.approx(math.degrees(0.05)) and float(e["yaw_deg"]) < 1e-9
+    assert torch.isnan(
+        relative_pose_errors(ref, torch.eye(4, dtype=torch.float64)[None])["translation_ratio"]
+    )
+    with pytest.raises(ValueError, match="pred, target"):
+        relative_pose_errors(ref[:, :3], ref[:, :3])

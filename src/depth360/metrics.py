@@ -186,6 +186,41 @@ def snippet_ate(pred_xyz: torch.Tensor, gt_xyz: torch.Tensor) -> torch.Tensor:
     return torch.sqrt(err.square().sum(dim=(1, 2))) / gt.shape[1]
 
 
+def relative_pose_errors(pred: torch.Tensor, target: torch.Tensor, up: int = 1) -> dict[str, torch.Tensor]:
+    """Per-pair errors of predicted relative transforms against the reference ones.
+
+    Args:
+        pred, target: ``(B, 4, 4)`` point transforms (``T_AB``).
+        up: the axis the rotation is split about (1: a lens frame's y, the robot's vertical).
+
+    Returns:
+        ``(B,)`` tensors: ``rotation_deg`` (angle of ``R_pred R_target^T``), ``yaw_deg`` / ``tilt_deg`` (its
+        axis-angle vector's component about ``up`` / across it), ``target_yaw_deg`` (the reference's
+        signed rotation about ``up``), ``translation_m`` (``|t_pred - t_target|``) and
+        ``translation_ratio`` (``|t_pred| / |t_target|``, NaN where the reference does not move).
+    """
+    if pred.shape != target.shape or pred.dim() != 3 or pred.shape[-2:] != (4, 4):
+        raise ValueError(
+            f"pred, target: expected equal shapes (B, 4, 4), got {tuple(pred.shape)}, {tuple(target.shape)}"
+        )
+    from kornia.geometry.conversions import rotation_matrix_to_axis_angle
+
+    pred, target = pred.to(torch.float64), target.to(torch.float64)
+    err = rotation_matrix_to_axis_angle(pred[:, :3, :3] @ target[:, :3, :3].transpose(1, 2))
+    across = [k for k in range(3) if k != up]
+    deg = 180.0 / math.pi
+    t_pred, t_ref = pred[:, :3, 3], target[:, :3, 3]
+    ref_norm = t_ref.norm(dim=1)
+    return {
+        "rotation_deg": err.norm(dim=1) * deg,
+        "yaw_deg": err[:, up].abs() * deg,
+        "tilt_deg": err[:, across].norm(dim=1) * deg,
+        "target_yaw_deg": rotation_matrix_to_axis_angle(target[:, :3, :3])[:, up] * deg,
+        "translation_m": (t_pred - t_ref).norm(dim=1),
+        "translation_ratio": torch.where(ref_norm > 1e-9, t_pred.norm(dim=1) / ref_norm, math.nan),
+    }
+
+
 class ATEMetric(Metric):
     """Mean and standard deviation of the snippet ATE over a test sequence."""
 
