@@ -184,6 +184,33 @@ EMA = [
 ]
 
 
+class WeightsAtTest(L.Callback):
+    """Saves the module's weights at the start of the test (``trainer.test`` after ``fit``)."""
+
+    def __init__(self, out: str) -> None:
+        self.out = out
+
+    def on_test_start(self, trainer, pl_module) -> None:
+        torch.save({k: v.clone() for k, v in pl_module.state_dict().items()}, self.out)
+
+
+def test_the_test_after_fit_uses_the_weights_average(sim_cache, tmp_path):
+    """The best checkpoint holds the average; the test in the training process must load that, not the
+    current weights (Lightning's own callback restores those, see AveragedWeights)."""
+    probe = tmp_path / "tested.pt"
+    extra = [
+        "test=true",
+        "+callbacks.probe._target_=test_faults.WeightsAtTest",
+        f"+callbacks.probe.out={probe}",
+    ]
+    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}", *extra], tmp_path / "run", sim_cache)
+    best = _load(tmp_path / "run" / "checkpoints" / "step000004.ckpt")
+    tested = torch.load(probe, weights_only=True)
+    floats = [k for k, v in best["state_dict"].items() if v.is_floating_point()]
+    assert all(torch.equal(tested[k], best["state_dict"][k]) for k in floats)
+    assert not all(torch.equal(tested[k], best["current_model_state"][k]) for k in floats)
+
+
 def test_resume_with_weight_averaging_is_exact(sim_cache, tmp_path):
     """With the weights' moving average on, a checkpoint holds the average (what validation and the
     test use) and the current weights, and resuming continues both: 3 + 3 steps == 6, bit for bit."""

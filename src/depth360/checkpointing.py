@@ -11,6 +11,8 @@
   The best-by-validation checkpoint is a separate ``ModelCheckpoint`` (``callbacks.model_checkpoint``).
 * :class:`AtomicCheckpointIO` writes every checkpoint to a temporary file in the same folder and
   renames it into place, so a crash mid-write never leaves a truncated ``last.ckpt``.
+* :class:`AveragedWeights` (``callbacks=ema``): Lightning's EMA weight averaging, with the test after
+  ``fit`` on the average that the checkpoint holds.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from typing import Any
 
 import lightning as L
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import EMAWeightAveraging, ModelCheckpoint
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 from lightning.pytorch.trainer.states import TrainerFn
 
@@ -256,3 +258,18 @@ def rename_legacy_keys(state_dict: dict, prefix: str, *args) -> None:
     old = prefix + "camera_head."
     for key in [k for k in state_dict if k.startswith(old)]:
         state_dict[prefix + "camera.head." + key[len(old) :]] = state_dict.pop(key)
+
+
+class AveragedWeights(EMAWeightAveraging):
+    """Lightning's ``EMAWeightAveraging``: validation and checkpoints use the weights' moving average.
+
+    Lightning's callback keeps its average model after ``fit``, and on loading a checkpoint it puts the
+    checkpoint's *current* weights into the module -- so ``trainer.test(ckpt_path="best")`` in the
+    training process would test the last step's weights, not the average that was validated and
+    selected (and that ``load_from_checkpoint`` and ``depth360.eval`` read). Only a resumed ``fit``
+    restores the current weights here; every other stage keeps the checkpoint's ``state_dict``.
+    """
+
+    def on_load_checkpoint(self, trainer: L.Trainer, pl_module: L.LightningModule, checkpoint: dict) -> None:
+        if trainer.state.fn == TrainerFn.FITTING:
+            super().on_load_checkpoint(trainer, pl_module, checkpoint)
