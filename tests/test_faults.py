@@ -194,32 +194,39 @@ class WeightsAtTest(L.Callback):
         torch.save({k: v.clone() for k, v in pl_module.state_dict().items()}, self.out)
 
 
-def test_the_test_after_fit_uses_the_weights_average(sim_cache, tmp_path):
-    """The best checkpoint holds the average; the test in the training process must load that, not the
-    current weights (Lightning's own callback restores those, see AveragedWeights)."""
-    probe = tmp_path / "tested.pt"
+@pytest.fixture(scope="module")
+def averaged(sim_cache, tmp_path_factory) -> tuple[Path, Path]:
+    """6 steps with the weights' average, then the test; returns the run and the tested weights."""
+    out = tmp_path_factory.mktemp("averaged")
+    probe = out / "tested.pt"
     extra = [
         "test=true",
         "+callbacks.probe._target_=test_faults.WeightsAtTest",
         f"+callbacks.probe.out={probe}",
     ]
-    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}", *extra], tmp_path / "run", sim_cache)
-    best = _load(tmp_path / "run" / "checkpoints" / "step000004.ckpt")
+    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}", *extra], out / "run", sim_cache)
+    return out / "run", probe
+
+
+def test_the_test_after_fit_uses_the_weights_average(averaged):
+    """The best checkpoint holds the average; the test in the training process must load that, not the
+    current weights (Lightning's own callback restores those, see AveragedWeights)."""
+    run, probe = averaged
+    best = _load(run / "checkpoints" / "step000004.ckpt")
     tested = torch.load(probe, weights_only=True)
     floats = [k for k, v in best["state_dict"].items() if v.is_floating_point()]
     assert all(torch.equal(tested[k], best["state_dict"][k]) for k in floats)
     assert not all(torch.equal(tested[k], best["current_model_state"][k]) for k in floats)
 
 
-def test_resume_with_weight_averaging_is_exact(sim_cache, tmp_path):
+def test_resume_with_weight_averaging_is_exact(averaged, sim_cache, tmp_path):
     """With the weights' moving average on, a checkpoint holds the average (what validation and the
     test use) and the current weights, and resuming continues both: 3 + 3 steps == 6, bit for bit."""
-    whole, first, second = tmp_path / "whole", tmp_path / "first", tmp_path / "second"
-    run_train([*RUN, *EMA, f"trainer.max_steps={STEPS}"], whole, sim_cache)
+    whole, first, second = averaged[0], tmp_path / "first", tmp_path / "second"
     ck = _load(_ckpt(whole))
-    averaged, current = ck["state_dict"], ck["current_model_state"]
-    assert averaged.keys() == current.keys()
-    moved = [k for k, v in averaged.items() if v.is_floating_point() and not torch.equal(v, current[k])]
+    averaged_state, current = ck["state_dict"], ck["current_model_state"]
+    assert averaged_state.keys() == current.keys()
+    moved = [k for k, v in averaged_state.items() if v.is_floating_point() and not torch.equal(v, current[k])]
     assert moved, "the checkpoint's state_dict is the current weights, not their average"
     assert int(ck["averaging_state"]["n_averaged"]) == STEPS - 1  # updates from step index 1 on
     run_train([*RUN, *EMA, "trainer.max_steps=3"], first, sim_cache)
