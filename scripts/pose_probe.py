@@ -1,7 +1,7 @@
 """Does the pose network learn ego-motion from J_pose alone? (docs/ladder.md, rung b)
 
     python scripts/pose_probe.py [--steps 800] [--lr 5e-4] [--output-scale 0.01] [--gap-scaled]
-        [--batch 4] [--cache-dir data_cache]
+        [--scale 0.5] [--batch 4] [--cache-dir data_cache]
     python scripts/pose_probe.py --eval <run>/checkpoints/<ckpt> [--split test] [--samples 96]
 
 Trains a fresh f_pose on J_pose (the velocity-integrated relative poses of the `ladder` preset's clean
@@ -39,6 +39,7 @@ def main() -> None:
     ap.add_argument("--lr", type=float, default=5e-4)
     ap.add_argument("--output-scale", type=float, default=None)
     ap.add_argument("--gap-scaled", action="store_true")
+    ap.add_argument("--scale", type=float, default=0.5, help="the pose input's scale (rung b: 0.5)")
     ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     ap.add_argument("--eval", metavar="CKPT", default=None, help="a trained run's pose net instead")
     ap.add_argument("--split", default="test")
@@ -66,8 +67,8 @@ def main() -> None:
         loss = zero = 0.0
         for s in range(sources.shape[1]):
             offset = batch["source_offsets"][:, s]
-            view_t = pose_nets.pose_view(target, scale=0.5)
-            view_s = pose_nets.pose_view(sources[:, s], scale=0.5)
+            view_t = pose_nets.pose_view(target, scale=args.scale)
+            view_s = pose_nets.pose_view(sources[:, s], scale=args.scale)
             if args.gap_scaled:
                 before = (offset < 0).view(-1, 1, 1, 1)
                 first, second = torch.where(before, view_s, view_t), torch.where(before, view_t, view_s)
