@@ -70,9 +70,9 @@ def main() -> None:
 
 def learned_motion(ckpt: str, batch: dict) -> torch.Tensor:
     """``(B, S, 4, 4)`` T_AB of a trained run's pose network for the batch's targets and sources."""
-    from depth360.module import Depth360Module
+    from depth360.inference import load_model
 
-    model = Depth360Module.load_from_checkpoint(ckpt, map_location="cpu").eval()
+    model = load_model(ckpt, arg="--pose-from")
     with torch.no_grad():
         return model.predict_poses(batch["target"], batch["sources"], batch["source_offsets"])
 

@@ -96,9 +96,9 @@ YAW_BINS = ((0, 2), (2, 5), (5, 10), (10, 180))
 
 
 def evaluate(args) -> None:
-    from depth360.module import Depth360Module
+    from depth360.inference import load_model
 
-    model = Depth360Module.load_from_checkpoint(args.eval, map_location="cpu").eval()
+    model = load_model(args.eval, arg="--eval")
     root = ensure_builtin("ladder", cache_dir=args.cache_dir).gs_sim_root
     data = GSSequenceDataset(
         root, args.split, model.lens_size, mode="train", n_g=5, m_r=1, source_frames="both"
