@@ -1,4 +1,5 @@
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -42,3 +43,13 @@ def sim_cache(tmp_path_factory) -> Path:
     cache = tmp_path_factory.mktemp("depth360_cache")
     ensure_builtin("tiny", cache_dir=cache, progress=False)
     return cache
+
+
+@pytest.fixture(scope="module")
+def module_tmp(tmp_path_factory, request) -> Path:
+    """A folder for one test file's trained runs, removed when the file is done: a checkpoint is about
+    300 MB (the networks and Adam's moments), and pytest would otherwise keep every one of them to the
+    end of the session (with ``tmp_path_retention_policy = "failed"``, only tests' own folders go)."""
+    out = tmp_path_factory.mktemp(request.module.__name__.rsplit(".", 1)[-1])
+    yield out
+    shutil.rmtree(out, ignore_errors=True)

@@ -71,8 +71,8 @@ def _args(sim_cache: Path, videos, out: Path, *extra: str) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def calibrated(sim_cache, videos, tmp_path_factory):
-    out = tmp_path_factory.mktemp("calib")
+def calibrated(sim_cache, videos, module_tmp):
+    out = module_tmp / "calib"
     summary = _calibrate(_args(sim_cache, videos, out, "steps=2"))
     return out, summary
 

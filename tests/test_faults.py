@@ -150,8 +150,8 @@ def data_root(sim_cache) -> Path:
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(sim_cache, tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("uninterrupted")
+def uninterrupted(sim_cache, module_tmp) -> Path:
+    out = module_tmp / "uninterrupted"
     run_train([*RUN, f"trainer.max_steps={STEPS}"], out, sim_cache)
     return out
 
@@ -195,9 +195,10 @@ class WeightsAtTest(L.Callback):
 
 
 @pytest.fixture(scope="module")
-def averaged(sim_cache, tmp_path_factory) -> tuple[Path, Path]:
+def averaged(sim_cache, module_tmp) -> tuple[Path, Path]:
     """6 steps with the weights' average, then the test; returns the run and the tested weights."""
-    out = tmp_path_factory.mktemp("averaged")
+    out = module_tmp / "averaged"
+    out.mkdir()
     probe = out / "tested.pt"
     extra = [
         "test=true",

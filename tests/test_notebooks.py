@@ -52,8 +52,9 @@ def test_camera_model_notebook_executes():
     assert len(outputs(nb, "image")) >= 2  # surfaces / ray-angle curves, the network's start
 
 
-def test_results_notebook_executes_on_a_checkpoint(tmp_path_factory, sim_cache, monkeypatch):
+def test_results_notebook_executes_on_a_checkpoint(tmp_path_factory, sim_cache, monkeypatch, tmp_path):
     trained = trained_checkpoint(tmp_path_factory, sim_cache)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # the notebook's work folder (mkdtemp), removed after
     monkeypatch.setenv("DEPTH360_CKPT", str(trained.ckpt))
     monkeypatch.setenv("DEPTH360_CACHE", str(sim_cache))
     nb = execute("results.ipynb")
@@ -63,9 +64,10 @@ def test_results_notebook_executes_on_a_checkpoint(tmp_path_factory, sim_cache, 
 
 
 @pytest.mark.slow
-def test_results_notebook_trains_its_own_checkpoint_by_default(sim_cache, monkeypatch):
+def test_results_notebook_trains_its_own_checkpoint_by_default(sim_cache, monkeypatch, tmp_path):
     monkeypatch.delenv("DEPTH360_CKPT", raising=False)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setenv("DEPTH360_CACHE", str(sim_cache))
     nb = execute("results.ipynb")
     text = "".join(outputs(nb, "text"))
-    assert "depth360_results_" in text and "last.ckpt" in text and "from the front lens" in text
+    assert f"{tmp_path}/depth360_results_" in text and "last.ckpt" in text and "from the front lens" in text
