@@ -31,13 +31,13 @@ def test_unknown_override_is_an_error(sim_cache, tmp_path):
 
 @pytest.mark.slow
 def test_training_learns(sim_cache, tmp_path):
-    """A few hundred steps on the tiny set: J falls clearly below its start, every term trains, and the
+    """120 steps on the tiny set: J falls clearly below its start, every term trains, and the
     test tables carry finite metrics with the oracle at zero.
 
     The tiny set (a handful of simulator pairs) cannot show generalisation to its test scene: since the
     network starts at a plausible depth (``model.init_depth``), the untrained network already scores
     about what the trained one does there (measured: sim Abs-Rel 0.547 untrained, 0.566 after 240
-    steps). Depth learning on held-out scenes is measured by the ladder (docs/ladder.md)."""
+    steps; J itself is as low after 120 steps as after 240: 0.368 and 0.428 over the last 5 logs). Depth learning on held-out scenes is measured by the ladder (docs/ladder.md)."""
     common = [
         *TINY,
         "test_ckpt=last",
@@ -45,7 +45,7 @@ def test_training_learns(sim_cache, tmp_path):
         "trainer.check_val_every_n_epoch=1",
     ]
     after = run_train(
-        [*common, "trainer.max_steps=240", "trainer.log_every_n_steps=5"], tmp_path / "trained", sim_cache
+        [*common, "trainer.max_steps=120", "trainer.log_every_n_steps=5"], tmp_path / "trained", sim_cache
     )
     for name in ("sim", "real"):
         assert math.isfinite(after[f"test/{name}/abs_rel"]) and after[f"test/{name}/oracle/abs_rel"] <= 0.01
@@ -55,6 +55,6 @@ def test_training_learns(sim_cache, tmp_path):
     j = [float(r["train/J"]) for r in rows if r.get("train/J")]
     assert len(j) > 20
     first, last = sum(j[:5]) / 5, sum(j[-5:]) / 5
-    assert last < 0.9 * first  # measured 0.529 -> 0.433 (the start is already at a plausible depth)
+    assert last < 0.9 * first  # measured 0.529 -> 0.368 (the start is already at a plausible depth)
     for term in ("J_bimg", "J_depth", "J_fcl", "J_lbl", "J_pose", "J_sm"):
         assert any(r.get(f"train/{term}") for r in rows), term
