@@ -114,9 +114,9 @@ def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
         *TINY_SEQUENCES,
         "data.batch_size_real=4",
         "test=false",
-        "trainer.max_steps=150",
+        "trainer.max_steps=100",
         "trainer.val_check_interval=1.0",
-        "trainer.check_val_every_n_epoch=1",
+        "trainer.check_val_every_n_epoch=5",  # epochs are 20 steps: one validation, at the end
         "trainer.log_every_n_steps=5",
     ]
     run_train(overrides, tmp_path / "rung_a", sim_cache)
@@ -132,7 +132,9 @@ def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
     j["trained"] = j_bimg(batch, lenses, pred * cos, automask=True)
     corr = _log_corr(pred[:, :, 0], batch["range"][:, :, 0], valid[:, :, 0])
     print("J_bimg:", {k: round(v, 4) for k, v in j.items()}, "log-range correlation:", round(corr, 3))
-    # Measured 2026-12-17: gt 0.0357, constant 0.0389, trained 0.0372 (half the gap closed), r = 0.70.
+    # Measured 2026-12-21 (checkpoints every 25 steps): gap closed 0.30, 0.26, 0.36, 0.52 at steps 25-100
+    # and 0.58 at 150; r = 0.67, 0.78, 0.78, 0.80 and 0.76. At 100 steps: gt 0.0357, constant 0.0389,
+    # trained 0.0372.
     assert j["trained"] < j["constant"] - 0.25 * (j["constant"] - j["gt"])
     assert corr > 0.5
 
