@@ -37,7 +37,8 @@ def test_training_learns(sim_cache, tmp_path):
     The tiny set (a handful of simulator pairs) cannot show generalisation to its test scene: since the
     network starts at a plausible depth (``model.init_depth``), the untrained network already scores
     about what the trained one does there (measured: sim Abs-Rel 0.547 untrained, 0.566 after 240
-    steps; J itself is as low after 120 steps as after 240: 0.368 and 0.428 over the last 5 logs). Depth learning on held-out scenes is measured by the ladder (docs/ladder.md)."""
+    steps; J itself is as low after 120 steps as after 240: 0.368 and 0.428 over the last 5 logs).
+    Depth learning on held-out scenes is measured by the ladder (docs/ladder.md)."""
     common = [
         *TINY,
         "test_ckpt=last",
