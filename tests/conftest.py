@@ -37,10 +37,16 @@ def _seed():
 
 @pytest.fixture(scope="session")
 def sim_cache(tmp_path_factory) -> Path:
-    """A cache folder holding the simulator's ``tiny`` preset, generated once per test session."""
+    """A cache folder holding the simulator's ``tiny`` preset, generated once per test run.
+
+    Under pytest-xdist the workers share it (the run's temp folder, above each worker's own): the first
+    to ask for a dataset renders it while the others wait on its lock (``ensure_builtin``), so the tiny
+    preset and the clean sequences several files use are rendered once, not once per worker."""
     from depth360.sim import ensure_builtin
 
-    cache = tmp_path_factory.mktemp("depth360_cache")
+    base = tmp_path_factory.getbasetemp()
+    cache = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "depth360_cache"
+    cache.mkdir(exist_ok=True)
     ensure_builtin("tiny", cache_dir=cache, progress=False)
     return cache
 

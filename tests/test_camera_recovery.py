@@ -19,8 +19,8 @@ SIZE = 64
 
 
 @pytest.fixture(scope="module")
-def sequences(tmp_path_factory):
-    train, sample, camera = clean_sim_sequences(tmp_path_factory.mktemp("camera_recovery"), SIZE, frames=40)
+def sequences(sim_cache):
+    train, sample, camera = clean_sim_sequences(sim_cache, SIZE, frames=40)
     # ~27 views: with a dozen the surface near the 90-degree rim is under-determined and drifts.
     items = [sample(i) for i in range(0, len(train), 3)]
     batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}

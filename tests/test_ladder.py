@@ -26,8 +26,8 @@ TINY_SEQUENCES = [
 
 
 @pytest.fixture(scope="module")
-def sequences_root(tmp_path_factory):
-    train, _, _ = clean_sim_sequences(tmp_path_factory.mktemp("ladder"), SIZE, frames=40)
+def sequences_root(sim_cache):
+    train, _, _ = clean_sim_sequences(sim_cache, SIZE, frames=40)
     return train.root
 
 
@@ -134,7 +134,8 @@ def test_rung_a_mechanism_depth_emerges_on_a_tiny_set(sim_cache, tmp_path):
     print("J_bimg:", {k: round(v, 4) for k, v in j.items()}, "log-range correlation:", round(corr, 3))
     # Measured 2026-12-21 (checkpoints every 25 steps): gap closed 0.30, 0.26, 0.36, 0.52 at steps 25-100
     # and 0.58 at 150; r = 0.67, 0.78, 0.78, 0.80 and 0.76. At 100 steps: gt 0.0357, constant 0.0389,
-    # trained 0.0372.
+    # trained 0.0372. At 80 steps it closed only 0.25 of the gap in one run (gt 0.0357, constant 0.0389,
+    # trained 0.0381; r = 0.76): too near the bar to test on.
     assert j["trained"] < j["constant"] - 0.25 * (j["constant"] - j["gt"])
     assert corr > 0.5
 

@@ -26,7 +26,7 @@ from depth360.sim import (
     spec_from_config,
 )
 from depth360.sim.consistency import View, warp_errors
-from depth360.sim.generate import MARKER, build_scene, kitti_rig, make_jobs
+from depth360.sim.generate import MARKER, build_scene, kitti_rig, make_jobs, process_count, rendered_mpix
 from depth360.sim.kitti import PinholeRenderer
 from depth360.sim.trajectory import plan_run
 
@@ -291,6 +291,35 @@ def test_npy_depth_pairs(tmp_path):
     depth = np.load(paths.pairs_root / "train_000" / "depth" / "000000.npy")
     assert depth.dtype == np.float32 and depth.shape == (32, 64) and depth.max() > 0.5
     assert (paths.gs_root / "splits" / "train.txt").read_text() == ""
+
+
+def test_auto_workers_render_a_small_dataset_in_one_process(monkeypatch):
+    """Spawned workers each import torch first: ``workers: auto`` keeps the tiny preset in this process,
+    spreads a full preset over the cores (at most one process per job), and an explicit count is kept."""
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    tiny = spec_from_config(compose("tiny"))
+    assert tiny.auto_workers and rendered_mpix(tiny, make_jobs(tiny)) < 1
+    assert process_count(tiny, make_jobs(tiny)) == 1
+    explicit = spec_from_config(compose("tiny", {"workers": 3}))
+    assert not explicit.auto_workers and process_count(explicit, make_jobs(explicit)) == 3
+    full = spec_from_config(compose("default"))
+    assert rendered_mpix(full, make_jobs(full)) > 100 and process_count(full, make_jobs(full)) == 4
+    four = spec_from_config(compose("default", {"workers": 4}))
+    assert process_count(four, make_jobs(four)[:2]) == 2
+
+
+def test_the_simulator_does_not_import_lightning():
+    """Its CLI and every rendering worker import ``depth360.sim``: Lightning (for the data modules) would
+    add seconds to each; the data package's names still resolve on first use."""
+    probe = (
+        "import sys, depth360.sim; assert 'lightning' not in sys.modules, 'lightning imported'; "
+        "import depth360.data as d; assert set(d.__all__) == set(d._EXPORTS), d.__all__; "
+        "print([getattr(d, n).__name__ for n in d.__all__])"
+    )
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    res = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "KittiDataModule" in res.stdout and "DataError" in res.stdout
 
 
 def test_unknown_preset():

@@ -43,7 +43,7 @@ def test_training_learns(sim_cache, tmp_path):
         *TINY,
         "test_ckpt=last",
         "trainer.val_check_interval=1.0",
-        "trainer.check_val_every_n_epoch=1",
+        "trainer.check_val_every_n_epoch=5",  # epochs are 8 steps: 3 validations, not 15
     ]
     after = run_train(
         [*common, "trainer.max_steps=120", "trainer.log_every_n_steps=5"], tmp_path / "trained", sim_cache

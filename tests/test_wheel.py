@@ -110,25 +110,20 @@ def test_installed_scripts_simulate_train_and_predict(installed, tmp_path):
         "logger=csv",
         "trainer.enable_progress_bar=false",
     ]
-    fast = _run(
+    # One step, then the run's own test (one process start: importing torch is most of its time).
+    run = tmp_path / "run"
+    trained = _run(
         [
             bin_ / "depth360-train",
             *data,
-            "trainer.fast_dev_run=true",
-            f"paths.output_dir={tmp_path / 'fast'}",
+            "trainer.max_steps=1",
+            "trainer.num_sanity_val_steps=0",
+            f"paths.output_dir={run}",
         ],
         tmp_path,
         env,
     )
-    assert "Depth360 test results" in fast.stdout
-    run = tmp_path / "run"
-    one_step = [
-        "trainer.max_steps=1",
-        "trainer.num_sanity_val_steps=0",
-        "test=false",
-        f"paths.output_dir={run}",
-    ]
-    _run([bin_ / "depth360-train", *data, *one_step], tmp_path, env)
+    assert "Depth360 test results" in trained.stdout
     ckpt = run / "checkpoints" / "last.ckpt"
     assert ckpt.is_file()
     frames = sorted((sim / "gs" / "test_000" / "images").iterdir())[:2]

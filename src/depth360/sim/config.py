@@ -169,6 +169,8 @@ class SimSpec:
     workers: int
     threads: int
     progress: bool
+    #: ``workers: auto``: :func:`depth360.sim.generate.process_count` picks the number of processes.
+    auto_workers: bool = False
 
 
 def _number(
@@ -350,4 +352,5 @@ def spec_from_config(cfg: DictConfig) -> SimSpec:
         workers=workers,
         threads=_number(cfg.threads, "threads", low=1, high=cores, integer=True),
         progress=bool(cfg.progress),
+        auto_workers=workers_value == "auto",
     )

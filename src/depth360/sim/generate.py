@@ -102,6 +102,27 @@ def job_frames(spec: SimSpec, job: Job) -> int:
     return spec.domains[job.kind].frames
 
 
+#: Below this many rendered megapixels, ``workers: auto`` renders in this process. Each spawned worker
+#: imports torch before its first frame: measured on 2 cores, the tiny preset took 5.5 s in one process
+#: and 24 s with two (9.7 s and 31 s at 128 px, 8 rendered megapixels).
+SERIAL_BELOW_MPIX = 50.0
+
+
+def rendered_mpix(spec: SimSpec, jobs: list[Job]) -> float:
+    """Megapixels the jobs render, supersampling included (both lenses; KITTI's one camera)."""
+    fisheye = 2 * (spec.lens_size * spec.supersample) ** 2
+    kitti = spec.kitti.width * spec.kitti.height * spec.kitti.supersample**2
+    return sum(job_frames(spec, j) * (kitti if j.kind == "kitti" else fisheye) for j in jobs) / 1e6
+
+
+def process_count(spec: SimSpec, jobs: list[Job]) -> int:
+    """Rendering processes: ``workers`` (at most one per job), or with ``workers: auto`` one for a
+    small dataset, where starting the processes would cost more than it saves."""
+    if spec.auto_workers and rendered_mpix(spec, jobs) < SERIAL_BELOW_MPIX:
+        return 1
+    return max(1, min(spec.workers, len(jobs)))
+
+
 def kitti_drive(spec: SimSpec, job: Job) -> str:
     return f"{spec.kitti.date}_drive_{job.index + 1:04d}_sync"
 
@@ -356,7 +377,7 @@ def generate(cfg: DictConfig, out: str | Path, *, progress: bool | None = None) 
     _write_roots(out, spec, jobs)
     total = sum(job_frames(spec, j) for j in jobs)
     show = spec.progress if progress is None else progress
-    workers = max(1, min(spec.workers, len(jobs)))
+    workers = process_count(spec, jobs)
     with tqdm(total=total, desc=f"depth360.sim {spec.name}", unit="frame", disable=not show) as bar:
         if workers == 1:
             with torch_threads(spec.threads):

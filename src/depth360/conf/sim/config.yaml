@@ -12,7 +12,7 @@ defaults:
 name: base            # the preset's name (each preset sets it)
 out: null             # output folder (CLI); ensure_builtin() chooses its own under the cache
 seed: 0               # base seed; every scene's seed derives from it (disjoint per domain / split)
-workers: auto         # processes, at most the CPU cores ("auto" = min(cores, jobs))
+workers: auto         # processes, at most the CPU cores ("auto": one below 50 rendered megapixels, else min(cores, jobs))
 threads: 1            # torch threads per process
 progress: true        # tqdm progress bar
 
