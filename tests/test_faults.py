@@ -30,6 +30,7 @@ from depth360.checkpointing import AtomicCheckpointIO, TrainingStopped
 from depth360.config_checks import ConfigError
 from depth360.data import DataError, Depth360DataModule, GSSequenceDataset, SimPairsDataset
 from depth360.data.io import read_image
+from depth360.guards import NonFiniteGradientError, nonfinite_gradients
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,6 +63,11 @@ class Inject(L.Callback):
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
         if trainer.global_step == self.at and self.action in ("SIGINT", "SIGTERM"):
             os.kill(os.getpid(), getattr(signal, self.action))
+
+    def on_after_backward(self, trainer, pl_module) -> None:
+        # A finite loss whose gradient is not (the way a torch.where over an inf branch fails).
+        if trainer.global_step == self.at and self.action == "inf_grad":
+            next(pl_module.depth_decoder.parameters()).grad.view(-1)[0] = float("inf")
 
     def on_before_optimizer_step(self, trainer, pl_module, optimizer) -> None:
         # After the forward and backward passes: batch-norm statistics have already moved.
@@ -237,29 +243,37 @@ def test_resume_with_weight_averaging_is_exact(averaged, sim_cache, tmp_path):
 
 @pytest.mark.parametrize(
     ("action", "at", "saved_step", "code"),
-    [("SIGINT", 4, 5, 130), ("SIGTERM", 1, 2, 143), ("raise", 2, 2, None)],
-    ids=["sigint", "sigterm", "exception-mid-step"],
+    [("SIGINT", 4, 5, 130), ("SIGTERM", 1, 2, 143), ("raise", 2, 2, None), ("inf_grad", 2, 2, None)],
+    ids=["sigint", "sigterm", "exception-mid-step", "non-finite-gradient"],
 )
 def test_interrupt_leaves_last_ckpt_at_that_step(
     uninterrupted, sim_cache, tmp_path, action, at, saved_step, code
 ):
     """A signal during step ``at`` finishes that step and saves it; an exception mid-step saves the
-    state of the last finished step. Either way the resumed run ends identical to the uninterrupted one."""
+    state of the last finished step, and so does a non-finite gradient (FiniteGradients raises before
+    the optimizer step would write NaN into the weights). Either way the resumed run ends identical to
+    the uninterrupted one."""
     stopped, resumed = tmp_path / "stopped", tmp_path / "resumed"
     inject = [
         "+callbacks.inject._target_=test_faults.Inject",
         f"+callbacks.inject.at={at}",
         f"+callbacks.inject.action={action}",
     ]
-    expected = TrainingStopped if code else RuntimeError
+    expected = TrainingStopped if code else NonFiniteGradientError if action == "inf_grad" else RuntimeError
     before = signal.getsignal(signal.SIGINT)  # default_int_handler, or SIG_IGN in a background job
     with pytest.raises(expected) as info:
         run_train([*RUN, f"trainer.max_steps={STEPS}", *inject], stopped, sim_cache)
     if code:
         assert info.value.code == code and f"at step {saved_step}" in str(info.value)
+    if action == "inf_grad":
+        assert re.search(
+            rf"step {at}: non-finite gradients in 1 parameter tensors: depth_decoder\.\S+ \(1 of \d+\)",
+            str(info.value),
+        )
     assert signal.getsignal(signal.SIGINT) is before  # the handler is put back
     ck = _ckpt(stopped)
     assert _load(ck)["global_step"] == saved_step
+    assert all(torch.isfinite(t).all() for _, t in _tensors(_load(ck)["state_dict"]) if t.is_floating_point())
     run_train([*RUN, f"trainer.max_steps={STEPS}", f"ckpt_path={ck}"], resumed, sim_cache)
     assert_same_state(_ckpt(uninterrupted), _ckpt(resumed))
     assert loss_log(stopped, resumed) == loss_log(uninterrupted)
@@ -506,3 +520,32 @@ def test_cli_unusable_run_dir_is_one_line(tmp_path):
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert f"hydra.run.dir: cannot create the run folder {blocker}/run ({blocker} is a file" in proc.stderr
+
+
+def test_nonfinite_gradients_names_each_bad_parameter():
+    net = torch.nn.Sequential(torch.nn.Linear(3, 2), torch.nn.Linear(2, 1))
+    net(torch.ones(4, 3)).sum().backward()
+    assert nonfinite_gradients(net.named_parameters()) == []
+    net[1].weight.grad[0, 1] = float("nan")
+    net[0].bias.grad[:] = float("-inf")
+    net[1].bias.grad = None  # no gradient: not a finding
+    assert nonfinite_gradients(net.named_parameters()) == [("0.bias", 2, 2), ("1.weight", 1, 2)]
+    net[0].bias.grad[:] = 3e38  # finite entries whose sum overflows: not a finding
+    net[1].weight.grad.zero_()
+    assert nonfinite_gradients(net.named_parameters()) == []
+
+
+def test_finite_gradients_stands_aside_under_a_grad_scaler():
+    """fp16 mixed precision: inf gradients are the GradScaler's signal to skip the step and lower its
+    scale, not an error; without a scaler (fp32, bf16) they are."""
+    from types import SimpleNamespace
+
+    from depth360.guards import FiniteGradients
+
+    net = torch.nn.Linear(2, 1)
+    net.weight.grad = torch.tensor([[float("inf"), 0.0]])
+    scaled = SimpleNamespace(precision_plugin=SimpleNamespace(scaler=object()), global_step=7)
+    FiniteGradients().on_before_optimizer_step(scaled, net, None)
+    plain = SimpleNamespace(precision_plugin=SimpleNamespace(scaler=None), global_step=7)
+    with pytest.raises(NonFiniteGradientError, match=r"step 7: .* weight \(1 of 2\)"):
+        FiniteGradients().on_before_optimizer_step(plain, net, None)

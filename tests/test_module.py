@@ -349,3 +349,39 @@ def test_checkpointed_j_bimg_has_the_same_loss_and_gradients(image_scales):
     assert grads[0].keys() == grads[1].keys() and any(k.startswith("camera") for k in grads[0])
     for k in grads[0]:
         torch.testing.assert_close(grads[1][k], grads[0][k], rtol=1e-4, atol=1e-9, msg=k)
+
+
+def test_a_held_camera_starts_adams_state_when_released():
+    """During ``optim.camera_warmup_steps`` the camera gets no gradient at the optimizer step (not a
+    zero one), so Adam's first step after the hold is a first step: each camera weight moves by the
+    rate. Zero gradients during the hold would count in Adam's bias correction (after 300 held steps
+    the first released step moves 1.6 times the rate, the next ones up to 3.4 times)."""
+    import types
+
+    held = 300
+    m = make(camera={"model": "learned_global"}, optim={"camera_warmup_steps": held, "lr": 1e-3})
+    m.train()
+    camera = list(m.camera.parameters())
+    opt = torch.optim.Adam(camera, lr=1e-3)
+    batch = {"real": real_batch()}
+    m._trainer = types.SimpleNamespace(global_step=0, global_rank=0)
+    m.training_step(batch, 0)["loss"].backward()
+    assert all(p.grad is not None and not p.grad.any() for p in camera)  # in the graph (DDP), zero
+    start = [p.detach().clone() for p in camera]
+    for step in range(held):
+        m._trainer.global_step = step
+        for p in camera:
+            p.grad = torch.zeros_like(p)
+        m.on_before_optimizer_step(opt)
+        assert all(p.grad is None for p in camera)
+        opt.step()
+    assert all(torch.equal(p, s) and p not in opt.state for p, s in zip(camera, start))
+    m._trainer.global_step = held
+    opt.zero_grad()
+    m.training_step(batch, 0)["loss"].backward()
+    m.on_before_optimizer_step(opt)
+    grads = [p.grad.clone() for p in camera]
+    opt.step()
+    moved = torch.cat([(p - s).detach()[g.abs() > 1e-5].abs() for p, s, g in zip(camera, start, grads)])
+    assert moved.numel() > 0 and torch.allclose(moved, torch.full_like(moved, 1e-3), rtol=1e-2), moved
+    m._trainer = None

@@ -190,7 +190,11 @@ class OptimConfig:
     #: Learning rate of the camera head relative to ``lr`` (1 = the paper's single rate).
     camera_lr_scale: float = 1.0
     #: Steps during which the camera head is frozen at its initial (mid-range) lens while the depth
-    #: and pose networks find their feet (0 = train it from the start, as the paper).
+    #: and pose networks find their feet (0 = train it from the start, as the paper). A held camera has
+    #: no gradient at the optimizer step (not a zero one), so Adam's state for it starts when it is
+    #: released: Adam counts zero-gradient steps in its bias correction, and after a hold of 300 steps
+    #: its first 50 would move every camera weight 1.6-3.4 times the rate (up to 6 times after 1800).
+    #: A per-image head at rung d's rate collapsed within 3 steps of such a release (docs/lens.md).
     camera_warmup_steps: int = 0
     #: Steps at the start during which only the pose net trains, on J_pose alone (no depth is
     #: computed): from random init it needs a few hundred steps to read ego-motion from the images,
@@ -211,6 +215,10 @@ class OptimConfig:
     def pose_frozen(self, step: int) -> bool:
         """Whether the pose net is held at training step ``step`` (``pose_frozen_after_warmup``)."""
         return self.pose_frozen_after_warmup and step >= self.pose_warmup_steps
+
+    def camera_held(self, step: int) -> bool:
+        """Whether the learned camera is held at training step ``step`` (``camera_warmup_steps``)."""
+        return step < self.camera_warmup_steps
 
     def make_optimizer(self, parameters: Iterable, camera: Iterable):
         """Adam over ``parameters`` with the camera's in a group of their own (``camera_lr_scale``), and

@@ -170,11 +170,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
     ) -> list[CameraModel]:
         """One camera batch per lens from :attr:`camera` (see :class:`CameraProvider` for the
         arguments); the learned camera is frozen during ``optim.camera_warmup_steps``."""
-        frozen = (
-            self.training
-            and self._trainer is not None
-            and self.global_step < self.optim_cfg.camera_warmup_steps
-        )
+        frozen = self.training and self._trainer is not None and self.optim_cfg.camera_held(self.global_step)
         return self.camera(features, batch, flipped, features_flip, intrinsics, frozen=frozen)
 
     def predict_depth(self, images: torch.Tensor) -> tuple[list[torch.Tensor], dict[int, torch.Tensor]]:
@@ -441,6 +437,11 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
     # ------------------------------------------------------------------ optimisation
     def configure_optimizers(self):
         return self.optim_cfg.make_optimizer(self.parameters(), self.camera.parameters())
+
+    def on_before_optimizer_step(self, optimizer) -> None:
+        if self.optim_cfg.camera_held(self.global_step):  # no gradient, not a zero one (OptimConfig)
+            for p in self.camera.parameters():
+                p.grad = None
 
     def on_train_end(self) -> None:
         if self._skipped:

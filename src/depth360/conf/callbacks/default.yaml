@@ -27,3 +27,8 @@ dashboard:
   every_n_steps: null
 # Off here; `callbacks=ema` (callbacks/ema.yaml) evaluates a moving average of the weights.
 weight_averaging: null
+# Stops before an optimizer step whose gradients hold NaN/inf, naming the parameters; the weights and
+# the last.ckpt saved on that error stay those of the last finished step (depth360.guards).
+finite_gradients:
+  _target_: depth360.guards.FiniteGradients
+  max_names: 8
