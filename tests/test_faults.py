@@ -30,7 +30,7 @@ from depth360.checkpointing import AtomicCheckpointIO, TrainingStopped
 from depth360.config_checks import ConfigError
 from depth360.data import DataError, Depth360DataModule, GSSequenceDataset, SimPairsDataset
 from depth360.data.io import read_image
-from depth360.guards import NonFiniteGradientError, nonfinite_gradients
+from depth360.guards import FiniteGradients, NonFiniteGradientError, nonfinite_gradients
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -539,8 +539,6 @@ def test_finite_gradients_stands_aside_under_a_grad_scaler():
     """fp16 mixed precision: inf gradients are the GradScaler's signal to skip the step and lower its
     scale, not an error; without a scaler (fp32, bf16) they are."""
     from types import SimpleNamespace
-
-    from depth360.guards import FiniteGradients
 
     net = torch.nn.Linear(2, 1)
     net.weight.grad = torch.tensor([[float("inf"), 0.0]])
