@@ -1,5 +1,6 @@
 """Each term of J on constructed cases where the answer is known."""
 
+import kornia
 import pytest
 import torch
 
@@ -10,6 +11,7 @@ from depth360.losses import (
     alhashim_depth_loss,
     blended_image_loss,
     footprint_consistency_loss,
+    gaussian_blur3,
     identity_errors,
     lower_boundary_loss,
     min_reprojection_loss,
@@ -231,6 +233,33 @@ def test_photometric_errors_equal_the_per_candidate_error_values_and_gradients()
         g_fused = torch.autograd.grad((w * fused).sum(), (cand, target))
         for a, b in zip(g_fused, g_loop):
             torch.testing.assert_close(a, b, rtol=0, atol=1e-12)
+
+
+def test_gaussian_blur3_is_kornias_ssim_window_in_values_and_gradients():
+    g = torch.Generator().manual_seed(5)
+    x = torch.rand(2, 4, 7, 9, generator=g, dtype=torch.float64, requires_grad=True)
+    kernel = kornia.filters.get_gaussian_kernel1d(3, 1.5, dtype=torch.float64)
+    ours, ref = gaussian_blur3(x), kornia.filters.filter2d_separable(x, kernel, kernel)
+    torch.testing.assert_close(ours, ref, rtol=0, atol=1e-14)
+    w = torch.rand(ref.shape, generator=g, dtype=torch.float64)
+    (g_ours,), (g_ref,) = (torch.autograd.grad((w * y).sum(), x) for y in (ours, ref))
+    torch.testing.assert_close(g_ours, g_ref, rtol=0, atol=1e-14)
+
+
+def test_alhashim_ssim_term_is_kornias_ssim_map():
+    """J_depth's SSIM part (one-pass form) against kornia.metrics.ssim on the same inverse depth."""
+    g = torch.Generator().manual_seed(6)
+    gt = 0.5 + 5 * torch.rand(2, 1, 11, 13, generator=g, dtype=torch.float64)
+    pred = (gt * (0.7 + 0.6 * torch.rand(gt.shape, generator=g, dtype=torch.float64))).requires_grad_()
+    valid = torch.rand(gt.shape, generator=g) > 0.3
+    ours = alhashim_depth_loss(pred, gt, valid, min_depth=0.1, max_depth=20.0, l1_weight=0.0, grad_weight=0.0)
+    y_hat, y = 0.1 / pred.clamp(0.1, 20.0), 0.1 / gt
+    y = torch.where(valid, y, y_hat.detach())
+    ref_map = ((1 - kornia.metrics.ssim(y_hat, y, 3, max_val=1.0, padding="same")) / 2).clamp(0, 1)
+    ref = ref_map[valid].mean()
+    torch.testing.assert_close(ours, ref, rtol=0, atol=1e-13)
+    (g_ours,), (g_ref,) = (torch.autograd.grad(v, pred) for v in (ours, ref))
+    torch.testing.assert_close(g_ours, g_ref, rtol=0, atol=1e-13)
 
 
 def test_blended_image_loss_precomputed_identity_equals_identity_sources():

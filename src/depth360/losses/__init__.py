@@ -11,6 +11,7 @@ from depth360.losses.photometric import (
     blended_image_loss,
     checkpointed_image_loss,
     downsample_images,
+    gaussian_blur3,
     identity_entries,
     identity_errors,
     image_loss,
@@ -20,6 +21,7 @@ from depth360.losses.photometric import (
     photometric_errors,
     pyramid_level,
     reconstructions,
+    ssim_dissimilarity,
 )
 from depth360.losses.pose import pose_loss
 from depth360.losses.smoothness import smoothness_loss
@@ -33,6 +35,7 @@ __all__ = [
     "downsample_images",
     "identity_entries",
     "footprint_consistency_loss",
+    "gaussian_blur3",
     "identity_errors",
     "image_loss",
     "lower_boundary_loss",
@@ -44,4 +47,5 @@ __all__ = [
     "pyramid_level",
     "reconstructions",
     "smoothness_loss",
+    "ssim_dissimilarity",
 ]

@@ -9,16 +9,15 @@ by that range, ``y = min_depth / depth`` in (0, 1] (SSIM range 1): identical up 
 L1 and gradient terms, which would otherwise be ~100x the photometric loss and swamp it at the
 paper's weight lambda_d = 1. It is restricted to pixels with GT inside the image circle (the paper's
 M): each mean is over valid pixels, the gradient term over pixel pairs with both ends valid.
-Gradients are forward differences; SSIM is kornia's (3x3 window here, DenseDepth uses 11x11 on
-640x480 images; our lens images are 64-128 px).
+Gradients are forward differences; SSIM is kornia's map (3x3 window here, DenseDepth uses 11x11 on
+640x480 images; our lens images are 64-128 px), computed by the photometric terms' one-pass form.
 """
 
 from __future__ import annotations
 
-import kornia
 import torch
 
-from depth360.losses.photometric import masked_mean
+from depth360.losses.photometric import masked_mean, ssim_dissimilarity
 from depth360.utils.checks import check_shape
 
 
@@ -64,6 +63,5 @@ def alhashim_depth_loss(
     vx = valid[..., :, 1:] & valid[..., :, :-1]
     vy = valid[..., 1:, :] & valid[..., :-1, :]
     l_edges = masked_mean(dx.abs(), vx) + masked_mean(dy.abs(), vy)
-    ssim = kornia.metrics.ssim(y_hat, y, 3, max_val=1.0, padding="same")
-    l_ssim = masked_mean(((1 - ssim) / 2).clamp(0, 1), valid)
+    l_ssim = masked_mean(ssim_dissimilarity(y_hat.unsqueeze(1), y)[:, 0], valid)
     return l1_weight * l_depth + grad_weight * l_edges + ssim_weight * l_ssim

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import kornia
 import torch
 import torch.nn.functional as F
-from kornia.filters import filter2d_separable, get_gaussian_kernel1d
+from kornia.filters import get_gaussian_kernel1d
 
 from depth360.geometry.transforms import invert_transform, transform_points
 from depth360.utils.checks import check_shape
@@ -47,16 +47,69 @@ def photometric_error(
     return ssim_weight * d_ssim + l1_weight * l1
 
 
+#: kornia's 3-tap Gaussian (sigma 1.5) of its 3x3 SSIM window, outer taps and centre.
+_G_OUTER, _G_CENTRE = get_gaussian_kernel1d(3, 1.5, dtype=torch.float64)[0, :2].tolist()
+
+
+def gaussian_blur3(x: torch.Tensor) -> torch.Tensor:
+    """kornia's 3x3 SSIM window (separable Gaussian, sigma 1.5, reflect padding) as shifted sums.
+
+    Equal to ``kornia.filters.filter2d_separable(x, k, k)`` with ``k = get_gaussian_kernel1d(3, 1.5)``
+    within float rounding. A depthwise convolution with a 3-tap kernel is a poor fit for oneDNN on CPU:
+    forward + backward, the shifted sums are 1.3x (640x192) to 6x (one channel, 128 px) faster, and
+    their backward keeps no input alive (docs/performance.md).
+
+    Args:
+        x: ``(B, C, H, W)`` with ``H, W >= 2``.
+
+    Returns:
+        ``(B, C, H, W)``.
+    """
+    check_shape("x", x, ("B", "C", "H", "W"))
+    p = F.pad(x, (1, 1, 1, 1), mode="reflect")
+    rows = _G_OUTER * (p[..., :-2] + p[..., 2:]) + _G_CENTRE * p[..., 1:-1]
+    return _G_OUTER * (rows[..., :-2, :] + rows[..., 2:, :]) + _G_CENTRE * rows[..., 1:-1, :]
+
+
+def ssim_dissimilarity(candidates: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """``clamp((1 - SSIM) / 2, 0, 1)`` of K candidates against one target, per channel, in one pass.
+
+    kornia's SSIM map (``kornia.metrics.ssim(candidate, target, 3, padding="same")``: the 3x3 Gaussian
+    window of :func:`gaussian_blur3`, constants for images in [0, 1]), but the target's local mean and
+    second moment are filtered once rather than K times, and each candidate's three maps (mean, second
+    moment, cross moment) in one filter pass.
+
+    Args:
+        candidates: ``(B, K, C, H, W)``.
+        target: ``(B, C, H, W)``.
+
+    Returns:
+        ``(B, K, C, H, W)``.
+    """
+    check_shape("candidates", candidates, ("B", "K", "C", "H", "W"))
+    b, k, c, h, w = candidates.shape
+    check_shape("target", target, (b, c, h, w))
+    mu_y, e_yy = gaussian_blur3(torch.cat([target, target * target], 1)).view(b, 1, 2, c, h, w).unbind(2)
+    y = target.unsqueeze(1)
+    x_maps = torch.cat([candidates, candidates * candidates, candidates * y], 2)
+    x_stats = gaussian_blur3(x_maps.flatten(0, 1))
+    mu_x, e_xx, e_xy = x_stats.view(b, k, 3, c, h, w).unbind(2)
+    c1, c2 = 0.01**2, 0.03**2
+    mu_xy = mu_x * mu_y
+    mu_xx, mu_yy = mu_x * mu_x, mu_y * mu_y
+    num = (2.0 * mu_xy + c1) * (2.0 * (e_xy - mu_xy) + c2)
+    den = (mu_xx + mu_yy + c1) * ((e_xx - mu_xx) + (e_yy - mu_yy) + c2)
+    return ((1.0 - num / (den + 1e-12)) / 2).clamp(0, 1)
+
+
 def photometric_errors(
     candidates: torch.Tensor, target: torch.Tensor, *, ssim_weight: float = 0.85, l1_weight: float = 0.15
 ) -> torch.Tensor:
     """:func:`photometric_error` of K candidate images of one target, computed in one pass.
 
-    Equal to stacking ``photometric_error(candidates[:, k], target)`` over ``k`` (within float rounding:
-    the same kornia 3x3 Gaussian window, sigma 1.5, reflect padding, and SSIM constants), but the
-    target's local mean and second moment are filtered once rather than K times, and each candidate's
-    three filtered maps (mean, second moment, cross moment) go through one separable convolution.
-    J_bimg scores six to eight candidates per target lens and scale, so this is most of its cost.
+    Equal to stacking ``photometric_error(candidates[:, k], target)`` over ``k`` (within float rounding),
+    through :func:`ssim_dissimilarity`. J_bimg scores six to eight candidates per target lens and scale,
+    so this is most of its cost.
 
     Args:
         candidates: ``(B, K, 3, H, W)`` images in [0, 1] (reconstructions, identity sources).
@@ -71,21 +124,7 @@ def photometric_errors(
     l1 = (candidates - target.unsqueeze(1)).abs().mean(2)
     if ssim_weight == 0:
         return l1_weight * l1
-    kernel = get_gaussian_kernel1d(3, 1.5, device=target.device, dtype=target.dtype)
-    y_stats = filter2d_separable(torch.cat([target, target * target], 1), kernel, kernel)
-    mu_y, e_yy = y_stats.view(b, 1, 2, c, h, w).unbind(2)
-    y = target.unsqueeze(1)
-    x_stats = filter2d_separable(
-        torch.cat([candidates, candidates * candidates, candidates * y], 2).flatten(0, 1), kernel, kernel
-    )
-    mu_x, e_xx, e_xy = x_stats.view(b, k, 3, c, h, w).unbind(2)
-    c1, c2 = 0.01**2, 0.03**2
-    mu_xy = mu_x * mu_y
-    mu_xx, mu_yy = mu_x * mu_x, mu_y * mu_y
-    num = (2.0 * mu_xy + c1) * (2.0 * (e_xy - mu_xy) + c2)
-    den = (mu_xx + mu_yy + c1) * ((e_xx - mu_xx) + (e_yy - mu_yy) + c2)
-    ssim = num / (den + 1e-12)
-    d_ssim = ((1.0 - ssim) / 2).clamp(0, 1).mean(2)
+    d_ssim = ssim_dissimilarity(candidates, target).mean(2)
     return ssim_weight * d_ssim + l1_weight * l1
 
 
