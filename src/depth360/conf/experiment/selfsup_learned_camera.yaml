@@ -16,6 +16,12 @@ model:
     camera_warmup_steps: 1800
     # A global lens is a few dozen numbers fed by every pixel: a higher rate than the networks'.
     camera_lr_scale: 4.0
+trainer:
+  # Rung b's 1500 pose warm-up steps, then 1500 joint steps (rung b: 1000): the lens is released at
+  # step 1800 with a fresh Adam state (a held camera has no gradient), and from there it takes about
+  # 1000 steps to settle - at step 2500 the three seeds were at 0.44, 0.44 and 1.07 degrees, at step
+  # 3000 at 0.30, 0.41 and 0.48 (docs/lens.md).
+  max_steps: 3000
 # Tested with the last weights: the validation monitor (two rooms' depth Abs-Rel) knows nothing of the
 # lens, and on seed 1 it picked step 2000, where the lens was still 1.9 degrees off (0.52 at step 2500).
 test_ckpt: last
