@@ -351,6 +351,48 @@ def test_checkpointed_j_bimg_has_the_same_loss_and_gradients(image_scales):
         torch.testing.assert_close(grads[1][k], grads[0][k], rtol=1e-4, atol=1e-9, msg=k)
 
 
+def test_channels_last_networks_have_the_same_loss_and_gradients():
+    """model.channels_last runs the networks' convolutions on NHWC tensors (oneDNN's faster kernels):
+    the layout really is NHWC inside, J is the NCHW step's, and every gradient is as close to the
+    float64 step's as the NCHW float32 step's is (batch norm's cancellations make some encoder
+    gradients differ by a few per cent between any two float32 summation orders)."""
+
+    def as_double(batch):
+        return {
+            k: as_double(v) if isinstance(v, dict) else v.double() if v.is_floating_point() else v
+            for k, v in batch.items()
+        }
+
+    batch = {"real": real_batch(), "sim": sim_batch()}
+    grads, totals = [], []
+    for channels_last, double in ((False, True), (False, False), (True, False)):
+        m = make(channels_last=channels_last, augment={"color_prob": 0.0})
+        m = m.double() if double else m
+        b = as_double(batch) if double else batch
+        m.train()
+        features = m.depth_encoder(b["real"]["target"][:, 0])
+        nhwc = [
+            f.is_contiguous(memory_format=torch.channels_last) and not f.is_contiguous() for f in features
+        ]
+        assert all(nhwc) == channels_last and any(nhwc) == channels_last
+        out = m.training_step(b, 0)
+        out["loss"].backward()
+        totals.append(out["loss"].detach().double())
+        grads.append({k: p.grad.double() for k, p in m.named_parameters() if p.grad is not None})
+    torch.testing.assert_close(totals[2], totals[1], rtol=1e-5, atol=0)
+    ref = grads[0]
+    assert ref.keys() == grads[1].keys() == grads[2].keys()
+    assert any(k.startswith("pose_net") for k in ref) and any(k.startswith("depth_decoder") for k in ref)
+
+    def rel_err(g):
+        return {k: float((g[k] - ref[k]).abs().max() / ref[k].abs().max()) for k in ref}
+
+    nchw, nhwc = rel_err(grads[1]), rel_err(grads[2])
+    assert max(nhwc.values()) <= 2 * max(nchw.values()), (max(nhwc.values()), max(nchw.values()))
+    for k in ref:
+        assert nhwc[k] <= max(4 * nchw[k], 1e-4), (k, nhwc[k], nchw[k])
+
+
 def test_a_held_camera_starts_adams_state_when_released():
     """During ``optim.camera_warmup_steps`` the camera gets no gradient at the optimizer step (not a
     zero one), so Adam's first step after the hold is a first step: each camera weight moves by the

@@ -18,6 +18,7 @@ from depth360.nets import (
     disp_to_depth,
     flip_params,
 )
+from depth360.nets.layers import Conv3x3, elu
 
 SIZES = [(64, 64), (64, 128)]
 BATCH = 2
@@ -400,3 +401,57 @@ def test_camera_head_bad_inputs_raise():
     for bad in (torch.rand(2, 5), torch.rand(2, 7), torch.rand(68)):
         with pytest.raises(ValueError, match="params: expected"):
             flip_params(bad)
+
+
+# ---------------------------------------------------------------------------------------- layers
+def test_elu_from_exp_is_torchs_elu_in_values_and_gradients():
+    """The decoder's ELU (exp(x) - 1 instead of expm1 on CPU): torch's ELU in float64 to 1e-15,
+    its gradient too (a custom backward), and to float rounding in float32; with and without grad,
+    in place or not."""
+    x = torch.linspace(-20, 20, 4001, dtype=torch.float64).view(1, 1, 1, -1).requires_grad_(True)
+    y = elu(x)
+    ref = torch.nn.functional.elu(x)
+    torch.testing.assert_close(y, ref, rtol=0, atol=1e-15)
+    g = torch.randn_like(x)
+    (grad,) = torch.autograd.grad(y, x, g)
+    (grad_ref,) = torch.autograd.grad(ref, x, g)
+    torch.testing.assert_close(grad, grad_ref, rtol=0, atol=1e-15)
+    assert torch.autograd.gradcheck(elu, (torch.randn(2, 3, dtype=torch.float64, requires_grad=True),))
+    with torch.no_grad():
+        torch.testing.assert_close(elu(x), ref, rtol=0, atol=1e-15)
+    z = x * 1.0  # in place on a non-leaf, as the decoder's ConvBlock does
+    y_inplace = elu(z, inplace=True)
+    assert y_inplace.data_ptr() == z.data_ptr()
+    (grad_inplace,) = torch.autograd.grad(y_inplace, x, g)
+    torch.testing.assert_close(grad_inplace, grad_ref, rtol=0, atol=1e-15)
+    x32 = torch.randn(2, 4, 8, 8) * 3
+    torch.testing.assert_close(elu(x32), torch.nn.functional.elu(x32), rtol=1e-6, atol=2e-7)
+
+
+@pytest.mark.parametrize("skip, upsample", [(False, False), (False, True), (True, True)])
+def test_conv3x3_rebuilding_its_input_in_backward_changes_no_gradient(skip, upsample):
+    """Training on CPU, Conv3x3 keeps its input's parts (the map before upsampling, the skip map)
+    instead of the padded input and rebuilds that in backward: output and every gradient are the
+    plain pad-then-convolve module's (float64), and nothing of the padded input's size is kept."""
+    torch.manual_seed(0)
+    conv = Conv3x3(4 + (3 if skip else 0), 5).double()
+    x = torch.randn(2, 4, 6, 10, dtype=torch.float64, requires_grad=True)
+    s = torch.randn(2, 3, 12, 20, dtype=torch.float64, requires_grad=True) if skip else None
+    if not upsample and skip:
+        s = s[:, :, :6, :10]
+    kept = []
+    with torch.autograd.graph.saved_tensors_hooks(lambda t: kept.append(t.shape) or t, lambda t: t):
+        y = conv(x, s, upsample)
+    inputs = [x] + ([s] if skip else []) + list(conv.parameters())
+    g = torch.randn_like(y)
+    grads = torch.autograd.grad(y, inputs, g)
+    h, w = (12, 20) if upsample else (6, 10)
+    assert kept and all(tuple(k[-2:]) != (h + 2, w + 2) for k in kept), kept
+    ref_in = torch.nn.functional.interpolate(x, scale_factor=2, mode="nearest") if upsample else x
+    ref_in = torch.cat([ref_in, s], 1) if skip else ref_in
+    ref = conv.conv(torch.nn.functional.pad(ref_in, (1, 1, 1, 1), mode="reflect"))
+    torch.testing.assert_close(y, ref, rtol=0, atol=1e-12)
+    for got, want in zip(grads, torch.autograd.grad(ref, inputs, g)):
+        torch.testing.assert_close(got, want, rtol=0, atol=1e-12)
+    with torch.no_grad():  # inference: the plain path
+        torch.testing.assert_close(conv(x, s, upsample), ref, rtol=0, atol=1e-12)

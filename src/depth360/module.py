@@ -84,6 +84,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         pose_source: ``net`` (f_pose, the paper) or ``reference``: T_AB taken from the batch's
             reference motion (integrated velocities; exact on the simulator), for experiments that
             learn depth with the pose given (the self-supervision ladder's first rung).
+        channels_last: the networks' convolutions on NHWC tensors (same values, faster on CPU and GPU).
         rig, camera, loss, optim, augment, evaluation: see the config dataclasses.
         log_images_every_n_steps: the default period of the dashboard panels (a callback:
             :class:`depth360.dashboard.DashboardPanels`); the module itself draws nothing.
@@ -103,6 +104,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         pose_input: str = "spherical",
         pose_input_scale: float = 1.0,
         pose_source: str = "net",
+        channels_last: bool = True,
         rig: Mapping | None = None,
         camera: Mapping | None = None,
         loss: Mapping | None = None,
@@ -128,8 +130,8 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         check_terms(self.loss_cfg, self.optim_cfg, pose_source, n_lenses)
 
         # Networks (monodepth2's structure; f_cam on the depth encoder's last features).
-        self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights)
-        self.depth_decoder = DepthDecoder(self.depth_encoder.num_ch_enc, scales=(0, 1, 2, 3))
+        self.depth_encoder = ResnetEncoder(num_layers, 1, depth_weights, channels_last)
+        self.depth_decoder = DepthDecoder(self.depth_encoder.num_ch_enc, channels_last=channels_last)
         if init_depth is not None:
             self.depth_decoder.init_output(
                 float(depth_to_disp(torch.tensor(float(init_depth)), self.min_depth, self.max_depth))
@@ -137,7 +139,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         # Only the networks the objective trains (DDP rejects parameters without gradients): the
         # Alhashim et al. row, J_depth alone, has no pose network.
         self.pose_net = (
-            PoseNet(num_layers, pose_weights)
+            PoseNet(num_layers, pose_weights, channels_last)
             if (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
             else None
         )

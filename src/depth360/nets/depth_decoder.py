@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from depth360.nets.layers import Conv3x3, ConvBlock, upsample2x
+from depth360.nets.layers import Conv3x3, ConvBlock
 
 #: Decoder channels at the 5 levels, finest (stride 1) first.
 NUM_CH_DEC = (16, 32, 64, 128, 256)
@@ -26,6 +26,8 @@ class DepthDecoder(nn.Module):
         scales: output scales ``s`` (``0`` = input resolution).
         num_output_channels: channels of each output.
         use_skips: concatenate the encoder skip connections.
+        channels_last: run the convolutions on channels-last (NHWC) tensors (see
+            :class:`~depth360.nets.encoder.ResnetEncoder`); the outputs are returned contiguous.
     """
 
     def __init__(
@@ -34,6 +36,7 @@ class DepthDecoder(nn.Module):
         scales: Sequence[int] = (0, 1, 2, 3),
         num_output_channels: int = 1,
         use_skips: bool = True,
+        channels_last: bool = False,
     ) -> None:
         super().__init__()
         if len(num_ch_enc) != _NUM_LEVELS:
@@ -49,6 +52,7 @@ class DepthDecoder(nn.Module):
         self.scales = tuple(sorted(set(int(s) for s in scales)))
         self.num_output_channels = num_output_channels
         self.use_skips = use_skips
+        self.channels_last = bool(channels_last)
 
         self.upconv_in = nn.ModuleList()  # before upsampling
         self.upconv_out = nn.ModuleList()  # after upsampling and the skip concat
@@ -68,15 +72,16 @@ class DepthDecoder(nn.Module):
         Outputs are in (0, 1) (sigmoid); map them to depth with :func:`disp_to_depth`.
         """
         self._check_features(features)
+        if self.channels_last:
+            features = [f.contiguous(memory_format=torch.channels_last) for f in features]
         outputs: dict[int, torch.Tensor] = {}
         x = features[-1]
         for i in range(_NUM_LEVELS - 1, -1, -1):
-            x = upsample2x(self.upconv_in[i](x))
-            if self.use_skips and i > 0:
-                x = torch.cat([x, features[i - 1]], dim=1)
-            x = self.upconv_out[i](x)
+            skip = features[i - 1] if self.use_skips and i > 0 else None
+            # upconv_out reads upsample2x(x) concatenated with the skip map.
+            x = self.upconv_out[i](self.upconv_in[i](x), skip, upsample=True)
             if i in self.scales:
-                outputs[i] = torch.sigmoid(self.dispconv[str(i)](x))
+                outputs[i] = torch.sigmoid(self.dispconv[str(i)](x)).contiguous()
         return dict(sorted(outputs.items()))
 
     def init_output(self, disp: float) -> None:

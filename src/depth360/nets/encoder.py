@@ -35,6 +35,9 @@ class ResnetEncoder(nn.Module):
             file it is randomly initialised. A 3-channel conv1 is repeated over the stacked images
             and divided by their number (so a stack of identical images gives the pretrained
             response); the classifier (``fc.*``) is ignored.
+        channels_last: run the convolutions on channels-last (NHWC) tensors. Same values; on CPU
+            oneDNN's NHWC kernels are faster for these layers (docs/performance.md), and on GPU it is
+            the layout tensor cores prefer. The feature maps are returned in that layout.
 
     Attributes:
         num_ch_enc: channels of the 5 feature maps, ``[64, 64, 128, 256, 512]`` for ResNet-18/34
@@ -45,7 +48,11 @@ class ResnetEncoder(nn.Module):
     """
 
     def __init__(
-        self, num_layers: int = 18, num_input_images: int = 1, weights_path: str | os.PathLike | None = None
+        self,
+        num_layers: int = 18,
+        num_input_images: int = 1,
+        weights_path: str | os.PathLike | None = None,
+        channels_last: bool = False,
     ) -> None:
         super().__init__()
         if num_layers not in _RESNETS:
@@ -54,6 +61,7 @@ class ResnetEncoder(nn.Module):
             raise ValueError(f"num_input_images: expected >= 1, got {num_input_images}")
         self.num_layers = num_layers
         self.num_input_images = num_input_images
+        self.channels_last = bool(channels_last)
         self.num_ch_enc = [64, 64, 128, 256, 512]
         if num_layers > 34:
             self.num_ch_enc[1:] = [4 * c for c in self.num_ch_enc[1:]]
@@ -131,6 +139,8 @@ class ResnetEncoder(nn.Module):
             ``c = num_ch_enc``.
         """
         self._check_images(images)
+        if self.channels_last:
+            images = images.contiguous(memory_format=torch.channels_last)
         x = (images - _MEAN) / _STD
         f0 = self.relu(self.bn1(self.conv1(x)))
         f1 = self.layer1(self.maxpool(f0))

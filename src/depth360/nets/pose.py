@@ -104,11 +104,16 @@ class PoseNet(nn.Module):
     Args:
         num_layers: ResNet depth (18, 34, 50).
         weights_path: optional local torchvision ResNet ``state_dict`` (see :class:`ResnetEncoder`).
+        channels_last: the encoder's memory layout (see :class:`ResnetEncoder`).
     """
 
-    def __init__(self, num_layers: int = 18, weights_path: str | os.PathLike | None = None) -> None:
+    def __init__(
+        self, num_layers: int = 18, weights_path: str | os.PathLike | None = None, channels_last: bool = False
+    ) -> None:
         super().__init__()
-        self.encoder = ResnetEncoder(num_layers, num_input_images=2, weights_path=weights_path)
+        self.encoder = ResnetEncoder(
+            num_layers, num_input_images=2, weights_path=weights_path, channels_last=channels_last
+        )
         self.decoder = PoseDecoder(self.encoder.num_ch_enc, num_input_features=1, num_frames_to_predict_for=1)
 
     def forward(self, image_a: torch.Tensor, image_b: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -23,6 +23,9 @@ pose_input: spherical
 pose_input_scale: 1.0
 # net (f_pose, the paper) or reference (T_AB from the integrated velocities: the ladder's rung a).
 pose_source: net
+# The networks' convolutions on channels-last (NHWC) tensors: the same values, faster on CPU (oneDNN)
+# and GPU (docs/performance.md); false = PyTorch's default NCHW.
+channels_last: true
 # Camera rig: null = the dataset's (dataset.yaml `rig`); an override {h_cam, l_cam, back_offset}
 # that differs from the data's is an error (train.yaml `rig_mismatch`).
 rig: null
