@@ -20,7 +20,7 @@ temporary git worktree) in the same run and prints both and the ratios:
         [--compare-set loss.checkpoint=true] [--compare-env NAME=VALUE] [--set loss.KEY=VALUE]
         [--repeats 3] [--threads N] [--device cpu]
 
-``--compare-set`` measures this tree a second time with other loss or camera settings (e.g. activation
+``--compare-set`` measures this tree a second time with other loss, camera or model settings (e.g. activation
 checkpointing, ``camera.model=learned_global`` in the ``ladder`` setting: rung d's step), in the same run;
 ``--compare-env`` measures it again with extra environment variables (e.g. ``GLIBC_TUNABLES=...``).
 """
@@ -88,12 +88,14 @@ def make_module(setting: str, device: str, overrides: dict | None = None):
     overrides = dict(overrides or {})
     extra = dict(overrides.get("loss") or {})
     camera_extra = dict(overrides.get("camera") or {})
+    model_extra = dict(overrides.get("model") or {})  # constructor arguments, e.g. checkpoint_pose
     if setting == "monodepth2":
         module = Depth360Module(
             lens_size=s["size"],
             n_lenses=1,
             camera={"model": "pinhole", "pinhole": (0.58, 1.92, 0.5, 0.5)},
             loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": False, **extra},
+            **model_extra,
         )
     elif setting == "ladder":
         known = {
@@ -110,9 +112,10 @@ def make_module(setting: str, device: str, overrides: dict | None = None):
             lens_size=s["size"],
             camera=camera,
             loss={"automask": True, "depth": False, "fcl": False, "lbl": False, "pose": True, **extra},
+            **model_extra,
         )
     else:
-        kw = {"loss": extra} if extra else {}
+        kw = {"loss": extra, **model_extra} if extra else dict(model_extra)
         if camera_extra:
             kw["camera"] = camera_extra
         module = Depth360Module(lens_size=s["size"], **kw)
@@ -193,17 +196,19 @@ def measure(setting: str, repeats: int, device: str, overrides: dict | None = No
 
 
 def parse_sets(items: list[str]) -> dict:
-    """``loss.<key>=<yaml value>`` / ``camera.<key>=<yaml value>`` items -> ``{section: {key: value}}``
-    (the loss and camera sections are settable; a camera setting replaces the setting's camera)."""
+    """``loss.<key>=<yaml value>`` / ``camera.<key>=<yaml value>`` / ``model.<key>=<yaml value>`` items ->
+    ``{section: {key: value}}`` (a camera setting replaces the setting's camera; model keys are the
+    module's constructor arguments, e.g. ``model.checkpoint_pose=true``)."""
     import yaml
 
     out: dict[str, dict] = {}
     for item in items:
         key, sep, value = item.partition("=")
         section, dot, name = key.partition(".")
-        if not sep or not dot or section not in ("loss", "camera"):
+        if not sep or not dot or section not in ("loss", "camera", "model"):
             raise SystemExit(
-                f"--set / --compare-set: expected loss.<key>=<value> or camera.<key>=<value>, got {item!r}"
+                "--set / --compare-set: expected loss.<key>=<value>, camera.<key>=<value> or "
+                f"model.<key>=<value>, got {item!r}"
             )
         out.setdefault(section, {})[name] = yaml.safe_load(value)
     return out
@@ -251,14 +256,14 @@ def main() -> None:
         action="append",
         default=[],
         metavar="SECTION.KEY=VALUE",
-        help="a loss or camera setting of this tree",
+        help="a loss, camera or model setting of this tree",
     )
     parser.add_argument(
         "--compare-set",
         action="append",
         default=[],
         metavar="SECTION.KEY=VALUE",
-        help="also measure this tree with these loss or camera settings, in the same run "
+        help="also measure this tree with these loss, camera or model settings, in the same run "
         "(e.g. loss.checkpoint=true, camera.model=learned_global)",
     )
     parser.add_argument(

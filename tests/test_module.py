@@ -393,6 +393,34 @@ def test_channels_last_networks_have_the_same_loss_and_gradients():
         assert nhwc[k] <= max(4 * nchw[k], 1e-4), (k, nhwc[k], nchw[k])
 
 
+def test_checkpointed_pose_net_has_the_same_step_and_batch_norm_statistics():
+    """model.checkpoint_pose keeps only f_pose's input pairs and recomputes its activations in
+    backward: the loss, every gradient and the running batch-norm statistics (updated once, not again
+    by the recomputation) equal the plain step's, with less kept for backward."""
+    batch = {"real": real_batch(n_src=2)}
+    grads, totals, stats, kept = [], [], [], []
+    for checkpoint_pose in (False, True):
+        m = make(checkpoint_pose=checkpoint_pose, loss={"depth": False}, augment={"color_prob": 0.0})
+        m.train()
+        sizes = []
+        keep = lambda t, s=sizes: s.append(t.numel()) or t  # noqa: E731
+        with torch.autograd.graph.saved_tensors_hooks(keep, lambda t: t):
+            out = m.training_step(batch, 0)
+        out["loss"].backward()
+        kept.append(sum(sizes))
+        totals.append(out["loss"].detach())
+        grads.append({k: p.grad.clone() for k, p in m.named_parameters() if p.grad is not None})
+        stats.append({k: b.clone() for k, b in m.pose_net.named_buffers()})
+    torch.testing.assert_close(totals[1], totals[0], rtol=1e-6, atol=0)
+    assert grads[0].keys() == grads[1].keys() and any(k.startswith("pose_net") for k in grads[0])
+    for k in grads[0]:
+        torch.testing.assert_close(grads[1][k], grads[0][k], rtol=1e-5, atol=1e-9, msg=k)
+    assert any(k.endswith("running_mean") for k in stats[0])
+    for k in stats[0]:
+        torch.testing.assert_close(stats[1][k], stats[0][k], rtol=0, atol=0, msg=k)
+    assert kept[1] < 0.8 * kept[0], kept
+
+
 def test_a_held_camera_starts_adams_state_when_released():
     """During ``optim.camera_warmup_steps`` the camera gets no gradient at the optimizer step (not a
     zero one), so Adam's first step after the hold is a first step: each camera weight moves by the

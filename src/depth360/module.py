@@ -85,6 +85,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             reference motion (integrated velocities; exact on the simulator), for experiments that
             learn depth with the pose given (the self-supervision ladder's first rung).
         channels_last: the networks' convolutions on NHWC tensors (same values, faster on CPU and GPU).
+        checkpoint_pose: recompute f_pose's activations in backward instead of keeping them (memory).
         rig, camera, loss, optim, augment, evaluation: see the config dataclasses.
         log_images_every_n_steps: the default period of the dashboard panels (a callback:
             :class:`depth360.dashboard.DashboardPanels`); the module itself draws nothing.
@@ -105,6 +106,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         pose_input_scale: float = 1.0,
         pose_source: str = "net",
         channels_last: bool = True,
+        checkpoint_pose: bool = False,
         rig: Mapping | None = None,
         camera: Mapping | None = None,
         loss: Mapping | None = None,
@@ -136,12 +138,10 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
             self.depth_decoder.init_output(
                 float(depth_to_disp(torch.tensor(float(init_depth)), self.min_depth, self.max_depth))
             )
-        # Only the networks the objective trains (DDP rejects parameters without gradients): the
-        # Alhashim et al. row, J_depth alone, has no pose network.
+        # Only networks the objective trains (DDP rejects parameters without gradients).
+        use_pose_net = (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
         self.pose_net = (
-            PoseNet(num_layers, pose_weights, channels_last)
-            if (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
-            else None
+            PoseNet(num_layers, pose_weights, channels_last, checkpoint_pose) if use_pose_net else None
         )
         # The camera of each lens (learned head, known lens, half-sphere or pinhole), buffers its own.
         self.camera: CameraProvider = camera_provider(self.camera_cfg, n_lenses, self.lens_size)

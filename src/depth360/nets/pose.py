@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import torch
 from torch import nn
+from torch.utils.checkpoint import checkpoint
 
 from depth360.nets.encoder import ENCODER_STRIDE, ResnetEncoder
 from depth360.utils.checks import check_shape
@@ -105,12 +107,22 @@ class PoseNet(nn.Module):
         num_layers: ResNet depth (18, 34, 50).
         weights_path: optional local torchvision ResNet ``state_dict`` (see :class:`ResnetEncoder`).
         channels_last: the encoder's memory layout (see :class:`ResnetEncoder`).
+        checkpoint: activation checkpointing when training (``torch.utils.checkpoint``, non-reentrant):
+            keep only the input pair and recompute the activations in backward. The same outputs,
+            gradients and batch-norm statistics (the recomputation does not update them a second time)
+            for one more forward pass; at monodepth2's setting the two pairs' activations are 40 % of the
+            step's saved tensors (docs/performance.md).
     """
 
     def __init__(
-        self, num_layers: int = 18, weights_path: str | os.PathLike | None = None, channels_last: bool = False
+        self,
+        num_layers: int = 18,
+        weights_path: str | os.PathLike | None = None,
+        channels_last: bool = False,
+        checkpoint: bool = False,
     ) -> None:
         super().__init__()
+        self.checkpoint = bool(checkpoint)
         self.encoder = ResnetEncoder(
             num_layers, num_input_images=2, weights_path=weights_path, channels_last=channels_last
         )
@@ -130,8 +142,28 @@ class PoseNet(nn.Module):
                 f"image_a: expected shape (B, 3, H, W) with H, W positive multiples of {ENCODER_STRIDE}, "
                 f"got {tuple(image_a.shape)}"
             )
-        axis_angle, translation = self.decoder(self.encoder(torch.cat([image_a, image_b], dim=1)))
+        pair = torch.cat([image_a, image_b], dim=1)
+        if self.checkpoint and self.training and torch.is_grad_enabled():
+            contexts = (contextlib.nullcontext(), self._batch_norm_statistics_kept())
+            return checkpoint(self._forward, pair, use_reentrant=False, context_fn=lambda: contexts)
+        return self._forward(pair)
+
+    def _forward(self, pair: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        axis_angle, translation = self.decoder(self.encoder(pair))
         return axis_angle[:, 0, 0], translation[:, 0, 0]
+
+    @contextlib.contextmanager
+    def _batch_norm_statistics_kept(self) -> Iterator[None]:
+        """The recomputation in backward runs batch norm in training mode again, which would update
+        its running statistics a second time from the same batch: they are put back afterwards."""
+        buffers = [(name, b) for name, b in self.named_buffers() if b is not None]
+        saved = [b.clone() for _, b in buffers]
+        try:
+            yield
+        finally:
+            with torch.no_grad():
+                for (_, b), value in zip(buffers, saved):
+                    b.copy_(value)
 
 
 def pose_view(images: torch.Tensor, front_only: bool = False, scale: float = 1.0) -> torch.Tensor:

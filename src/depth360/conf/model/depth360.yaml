@@ -26,6 +26,10 @@ pose_source: net
 # The networks' convolutions on channels-last (NHWC) tensors: the same values, faster on CPU (oneDNN)
 # and GPU (docs/performance.md); false = PyTorch's default NCHW.
 channels_last: true
+# Activation checkpointing of the pose network (its activations recomputed in backward: the same
+# gradients, one more forward pass); with loss.checkpoint=true the low-memory setting
+# (docs/performance.md).
+checkpoint_pose: false
 # Camera rig: null = the dataset's (dataset.yaml `rig`); an override {h_cam, l_cam, back_offset}
 # that differs from the data's is an error (train.yaml `rig_mismatch`).
 rig: null
