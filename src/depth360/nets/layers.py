@@ -67,7 +67,6 @@ class Conv3x3(nn.Module):
 
     def __init__(self, in_channels: int, out_channels: int) -> None:
         super().__init__()
-        self.pad = nn.ReflectionPad2d(1)
         self.conv = nn.Conv2d(in_channels, out_channels, kernel_size=3)
 
     def forward(
@@ -77,23 +76,19 @@ class Conv3x3(nn.Module):
         train = torch.is_grad_enabled() and (x.requires_grad or w.requires_grad)
         if x.device.type == "cpu" and train and not torch.jit.is_tracing():
             return _Conv3x3RebuiltInput.apply(w, b, x, skip, upsample)
-        if upsample:
-            x = upsample2x(x)
-        if skip is not None:
-            x = torch.cat([x, skip], dim=1)
-        return self.conv(self.pad(x))
+        return self.conv(_conv3x3_input(x, skip, upsample))
 
 
 class _ELUFromExp(torch.autograd.Function):
-    """In-place ELU (alpha 1) whose negative part is ``exp(x) - 1``; the backward is PyTorch's ELU
-    backward from the output, as for ``nn.ELU(inplace=True)``, so only the output is kept."""
+    """In-place ELU (alpha 1) whose negative part is ``exp(x) - 1`` (:func:`_elu_from_exp_`); the
+    backward is PyTorch's ELU backward from the output, as for ``nn.ELU(inplace=True)``, so only the
+    output is kept."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:
         # In place, as nn.ELU(inplace=True): the input (a convolution's output, which its backward
         # does not need) becomes the output, so only one temporary of its size is allocated.
-        positive = x.clamp(min=0.0)
-        y = x.clamp_(max=0.0).exp_().sub_(1.0).add_(positive)
+        y = _elu_from_exp_(x)
         ctx.mark_dirty(y)
         ctx.save_for_backward(y)
         return y
@@ -104,9 +99,11 @@ class _ELUFromExp(torch.autograd.Function):
         return torch.ops.aten.elu_backward(grad, 1.0, 1.0, 1.0, True, y)
 
 
-def _elu_from_exp(x: torch.Tensor) -> torch.Tensor:
-    # Arithmetic, not torch.where (2.5x slower here): for x > 0 the exp term is exactly 0.
-    return x.clamp(max=0.0).exp_().sub_(1.0).add_(x.clamp(min=0.0))
+def _elu_from_exp_(x: torch.Tensor) -> torch.Tensor:
+    """In place on ``x``. Arithmetic, not torch.where (2.5x slower here): for x > 0 the exp term is
+    exactly 0."""
+    positive = x.clamp(min=0.0)
+    return x.clamp_(max=0.0).exp_().sub_(1.0).add_(positive)
 
 
 def elu(x: torch.Tensor, inplace: bool = False) -> torch.Tensor:
@@ -124,7 +121,7 @@ def elu(x: torch.Tensor, inplace: bool = False) -> torch.Tensor:
         return F.elu(x, inplace=inplace)
     if x.requires_grad:
         return _ELUFromExp.apply(x if inplace and not x.is_leaf else x.clone())
-    return _elu_from_exp(x)
+    return _elu_from_exp_(x if inplace else x.clone())
 
 
 class ConvBlock(nn.Module):

@@ -156,13 +156,13 @@ class PoseNet(nn.Module):
     def _batch_norm_statistics_kept(self) -> Iterator[None]:
         """The recomputation in backward runs batch norm in training mode again, which would update
         its running statistics a second time from the same batch: they are put back afterwards."""
-        buffers = [(name, b) for name, b in self.named_buffers() if b is not None]
-        saved = [b.clone() for _, b in buffers]
+        buffers = list(self.buffers())
+        saved = [b.clone() for b in buffers]
         try:
             yield
         finally:
             with torch.no_grad():
-                for (_, b), value in zip(buffers, saved):
+                for b, value in zip(buffers, saved):
                     b.copy_(value)
 
 
