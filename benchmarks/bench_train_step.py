@@ -23,6 +23,9 @@ temporary git worktree) in the same run and prints both and the ratios:
 ``--compare-set`` measures this tree a second time with other loss, camera or model settings (e.g. activation
 checkpointing, ``camera.model=learned_global`` in the ``ladder`` setting: rung d's step), in the same run;
 ``--compare-env`` measures it again with extra environment variables (e.g. ``GLIBC_TUNABLES=...``).
+``--profile`` profiles one step of this tree instead (``torch.profiler``): the operators with the most
+self time, and the convolutions' arithmetic rate (``torch.utils.flop_counter``) beside a matrix
+product's in the same process, i.e. how far they are from what the core does at best.
 """
 
 from __future__ import annotations
@@ -155,11 +158,10 @@ def camera_replay(module, b_real: int, size: int, device: str):
     return run
 
 
-def measure(setting: str, repeats: int, device: str, overrides: dict | None = None) -> dict:
-    """One process's measurement: seconds per step (median), peak tensor memory of a step."""
+def prepared_step(setting: str, device: str, overrides: dict | None = None):
+    """``(step, module)``: one optimiser step of the setting's module on a fixed synthetic batch, in a
+    process prepared as this version's train.py prepares it."""
     import torch
-
-    from depth360.utils.profiling import peak_memory_bytes, time_call
 
     try:  # what this version's train.py does before its first step (versions without it: nothing)
         from depth360.utils.memory import reuse_freed_memory
@@ -184,6 +186,17 @@ def measure(setting: str, repeats: int, device: str, overrides: dict | None = No
         (out["loss"] if isinstance(out, dict) else out).backward()  # versions differ in what it returns
         opt.step()
 
+    return step, module
+
+
+def measure(setting: str, repeats: int, device: str, overrides: dict | None = None) -> dict:
+    """One process's measurement: seconds per step (median), peak tensor memory of a step."""
+    import torch
+
+    from depth360.utils.profiling import peak_memory_bytes, time_call
+
+    step, module = prepared_step(setting, device, overrides)
+    s = SETTINGS[setting]
     out = {
         "seconds": time_call(step, repeats=repeats, device=device),
         "peak_tensor": peak_memory_bytes(step, device),
@@ -193,6 +206,62 @@ def measure(setting: str, repeats: int, device: str, overrides: dict | None = No
         replay = camera_replay(module, s["real"], s["size"][0], device)
         out["camera_seconds"] = time_call(replay, repeats=repeats, device=device)
     return out
+
+
+def profile_step(setting: str, device: str, overrides: dict | None = None, top: int = 12) -> None:
+    """Print where one step's time goes: the top operators by self time, and the convolutions'
+    GFLOP/s against a float32 matrix product's (``2048 x 2048``) measured in the same process."""
+    import time
+
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from depth360.utils.profiling import time_call
+
+    step, _ = prepared_step(setting, device, overrides)
+    step()
+    with FlopCounterMode(display=False) as counter:
+        step()
+    flops = counter.get_flop_counts()["Global"]
+    conv_flops = {"forward": 0, "backward": 0}
+    for op, n in flops.items():
+        name = str(op)
+        if "convolution_backward" in name:
+            conv_flops["backward"] += n
+        elif "convolution" in name:
+            conv_flops["forward"] += n
+    start = time.perf_counter()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        step()
+    wall = time.perf_counter() - start
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events) / 1e6
+    conv_time = {"forward": 0.0, "backward": 0.0}
+    for e in events:
+        if e.key == "aten::convolution_backward":
+            conv_time["backward"] += e.self_cpu_time_total / 1e6
+        elif e.key in ("aten::mkldnn_convolution", "aten::_convolution", "aten::thnn_conv2d"):
+            conv_time["forward"] += e.self_cpu_time_total / 1e6
+    a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
+    gemm = 2 * 2048**3 / time_call(lambda: a @ b, repeats=5)
+    print(
+        f"profile of one step, setting {setting}, threads {torch.get_num_threads()}: {wall:.2f} s "
+        f"(profiled), operators' self time {total:.2f} s"
+    )
+    for e in sorted(events, key=lambda e: -e.self_cpu_time_total)[:top]:
+        t = e.self_cpu_time_total / 1e6
+        print(f"  {e.key:<40} {t:7.2f} s {100 * t / total:5.1f} %  {e.count:6d} calls")
+    print(f"  matrix product (2048^2, float32) in this process: {gemm / 1e9:.1f} GFLOP/s")
+    for part in ("forward", "backward"):
+        t, n = conv_time[part], conv_flops[part]
+        rate = n / t if t else float("nan")
+        print(
+            f"  convolutions, {part}: {t:.2f} s ({100 * t / total:.1f} %), {n / 1e9:.1f} GFLOP, "
+            f"{rate / 1e9:.1f} GFLOP/s = {rate / gemm:.2f}x the matrix product"
+        )
+    rest = total - sum(conv_time.values())
+    print(f"  everything but the convolutions: {rest:.2f} s ({100 * rest / total:.1f} %)")
 
 
 def parse_sets(items: list[str]) -> dict:
@@ -274,8 +343,18 @@ def main() -> None:
         help="also measure this tree with these environment variables, in the same run "
         "(e.g. DEPTH360_BENCH_REUSE_MEMORY=0 for the C library's allocator defaults)",
     )
+    parser.add_argument(
+        "--profile", action="store_true", help="profile one step of this tree (top operators, conv rates)"
+    )
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.profile:
+        if args.threads:
+            import torch
+
+            torch.set_num_threads(args.threads)
+        profile_step(args.setting, args.device, parse_sets(args.set))
+        return
     if args.worker:
         import resource
 
