@@ -1,13 +1,15 @@
 """Does the pose network learn ego-motion from J_pose alone? (docs/ladder.md, rung b)
 
     python scripts/pose_probe.py [--steps 800] [--lr 5e-4] [--output-scale 0.01] [--gap-scaled]
-        [--scale 0.5] [--batch 4] [--cache-dir data_cache]
+        [--scale 0.5] [--input spherical|panorama] [--batch 4] [--cache-dir data_cache]
     python scripts/pose_probe.py --eval <run>/checkpoints/<ckpt> [--split test] [--samples 96]
 
 Trains a fresh f_pose on J_pose (the velocity-integrated relative poses of the `ladder` preset's clean
 training sequences, one source on each side of each target within +-5 frames, the 360 view at half
 resolution as rung b) and prints, every 25 steps, the window's mean J_pose beside the zero-motion
-level (J_pose of the identity pose on the same samples). ``--gap-scaled`` multiplies the predicted
+level (J_pose of the identity pose on the same samples). ``--input panorama`` gives f_pose the frame as
+one equirectangular view through the preset's true lens (``model.pose_input=panorama``) instead of the
+two lenses side by side. ``--gap-scaled`` multiplies the predicted
 motion by the frame gap (a per-frame velocity); ``--output-scale`` replaces monodepth2's 0.01.
 
 ``--eval``: instead, a trained run's f_pose against the reference motion on ``--samples`` items of a
@@ -20,10 +22,12 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import torch
 from torch.utils.data import DataLoader
 
+import depth360
 from depth360.data import GSSequenceDataset
 from depth360.geometry.transforms import invert_transform, pose_from_axis_angle
 from depth360.losses.pose import pose_loss
@@ -40,6 +44,9 @@ def main() -> None:
     ap.add_argument("--output-scale", type=float, default=None)
     ap.add_argument("--gap-scaled", action="store_true")
     ap.add_argument("--scale", type=float, default=0.5, help="the pose input's scale (rung b: 0.5)")
+    ap.add_argument(
+        "--input", choices=("spherical", "panorama"), default="spherical", help="model.pose_input"
+    )
     ap.add_argument("--cache-dir", default=os.environ.get("DEPTH360_CACHE", "data_cache"))
     ap.add_argument("--eval", metavar="CKPT", default=None, help="a trained run's pose net instead")
     ap.add_argument("--split", default="test")
@@ -55,6 +62,7 @@ def main() -> None:
     data = GSSequenceDataset(root, "train", (128, 128), mode="train", n_g=5, m_r=1, source_frames="both")
     loader = DataLoader(data, batch_size=args.batch, shuffle=True, drop_last=True)
     net = pose_nets.PoseNet(18)
+    view = true_lens_view(args.input, args.scale)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches, window, start = iter(loader), [], time.time()
     for step in range(1, args.steps + 1):
@@ -67,8 +75,7 @@ def main() -> None:
         loss = zero = 0.0
         for s in range(sources.shape[1]):
             offset = batch["source_offsets"][:, s]
-            view_t = pose_nets.pose_view(target, scale=args.scale)
-            view_s = pose_nets.pose_view(sources[:, s], scale=args.scale)
+            view_t, view_s = view(target, batch), view(sources[:, s], batch)
             if args.gap_scaled:
                 before = (offset < 0).view(-1, 1, 1, 1)
                 first, second = torch.where(before, view_s, view_t), torch.where(before, view_t, view_s)
@@ -89,6 +96,31 @@ def main() -> None:
             took = time.time() - start
             print(f"step {step}: J_pose {j:.4f}  zero-motion {z:.4f}  ({took:.0f} s)", flush=True)
             window = []
+
+
+def true_lens_view(mode: str, scale: float):
+    """``(images, batch) -> f_pose's view`` for ``model.pose_input=mode``; a panorama reads the frame
+    through the ``ladder`` preset's true lenses (conf/camera/known_builtin.yaml), mirrored with the sample."""
+    if mode != "panorama":
+        return lambda images, batch: pose_nets.pose_view(images, scale=scale)
+    import yaml
+
+    from depth360.cameras.providers import camera_provider
+    from depth360.config import CameraConfig, from_mapping
+    from depth360.geometry import CameraRig
+
+    conf = Path(depth360.__file__).parent / "conf/camera/known_builtin.yaml"
+    known = yaml.safe_load(conf.read_text())["known"]
+    provider = camera_provider(
+        from_mapping(CameraConfig, {"model": "known", "known": known}, "camera"), 2, (128, 128)
+    )
+    R_fb = CameraRig().T_fb()[:3, :3]
+
+    def view(images: torch.Tensor, batch: dict) -> torch.Tensor:
+        cameras = provider(None, len(images), batch.get("flipped"))
+        return pose_nets.pose_input_view("panorama", scale, cameras, R_fb)(images)
+
+    return view
 
 
 #: ``|reference yaw|`` bins (degrees) of the evaluation table.

@@ -245,3 +245,34 @@ def test_relative_pose_errors_split_a_robot_turn_from_tilt():
     )
     with pytest.raises(ValueError, match="pred, target"):
         relative_pose_errors(ref[:, :3], ref[:, :3])
+
+
+def test_panorama_reads_each_direction_from_the_lens_that_sees_it():
+    """A frame whose pixels hold their own ray direction (in the front lens's frame) has a panorama
+    that holds the panorama's directions: the lens choice, the back lens's turn and the projection
+    all agree; and a yaw turn of the rig is a shift of the panorama's columns."""
+    from depth360.geometry.panorama import panorama_grids, panorama_rays, panorama_view
+    from depth360.geometry.transforms import rotation_y
+    from depth360.module import Depth360Module
+
+    lens = {"family": "equidistant", "fx": 0.591, "fy": 0.591, "cx": 0.03, "cy": -0.02, "fov_deg": 190.0}
+    known = {"front": lens, "back": {**lens, "cx": -0.02, "cy": 0.01}}
+    m = Depth360Module(lens_size=(128, 128), camera={"model": "known", "known": known}, pose_input="panorama")
+    cams = m.predict_cameras(None, 1)
+    R_fb = m.T_fb[:3, :3]
+    frame = []
+    for lens_index, cam in enumerate(cams):
+        rays, _ = cam.rays(128, 128)
+        d = rays / torch.linalg.vector_norm(rays, dim=1, keepdim=True)
+        frame.append(torch.einsum("ji,bjhw->bihw", R_fb, d) if lens_index else d)  # back -> front frame
+    size = (64, 128)
+    pano = panorama_view(torch.stack(frame, 1), panorama_grids(cams, R_fb, size))
+    want = panorama_rays(*size)
+    err = torch.linalg.vector_norm(pano[0] - want, dim=0)
+    assert float(err.median()) < 0.01 and float(err.quantile(0.99)) < 0.05, (err.median(), err.max())
+    torch.testing.assert_close(torch.linalg.vector_norm(want, dim=0), torch.ones(size))
+    assert float(want[2, 32, 64]) > 0.99 and float(want[0, 32, 96]) > 0.99  # ahead; 90 deg to the right
+    # A turn by k columns' longitude about the y axis moves every direction k columns.
+    k = 5
+    turned = torch.einsum("ij,jhw->ihw", rotation_y(2 * math.pi * k / size[1]), want)
+    torch.testing.assert_close(turned, want.roll(-k, dims=2), atol=1e-5, rtol=0)

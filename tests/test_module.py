@@ -286,6 +286,26 @@ def test_pose_input_scale_resizes_the_pose_nets_view():
         make(pose_input_scale=0.0)
 
 
+def test_panorama_pose_input_reads_the_frame_through_the_lens_it_learns():
+    """``model.pose_input=panorama``: f_pose sees one equirectangular view of the frame, read through
+    the current lens without a gradient into it; cameras predicted from the image are refused."""
+    images = torch.rand(2, 2, 3, H, W)
+    m = make(pose_input="panorama", pose_input_scale=0.5, camera={"model": "learned_global"})
+    m.train()
+    seen = []
+    m.pose_net.register_forward_pre_hook(lambda mod, args: seen.append(args[0].shape))
+    T = m.predict_pose(images, images.flip(-1), torch.tensor([1, -1]))
+    assert T.shape == (2, 4, 4) and torch.isfinite(T).all()
+    assert seen == [(2, 3, H // 2, W)]  # one view, half of the 360 view's pixels: (H / 2, 2 W / 2)
+    T.sum().backward()
+    assert all(p.grad is None for p in m.camera.parameters())
+    assert any(p.grad is not None for p in m.pose_net.parameters())
+    with pytest.raises(ValueError, match="pose_input=panorama"):
+        make(pose_input="panorama")  # the paper's head reads the image features
+    with pytest.raises(ValueError, match="pose_input=panorama"):
+        make(pose_input="panorama", n_lenses=1, camera={"model": "learned_global"})
+
+
 def test_pose_warmup_trains_the_pose_net_alone_on_j_pose():
     """During ``optim.pose_warmup_steps`` the step is J_pose of f_pose alone: no depth is computed
     (the depth and camera networks get no gradient) and the simulator batch is not used."""

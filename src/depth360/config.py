@@ -272,8 +272,12 @@ def check_model_args(
     """Check the module's scalar arguments by name; returns ``lens_size`` as ints."""
     if n_lenses not in (1, 2):
         raise ValueError(f"n_lenses: expected 1 or 2, got {n_lenses}")
-    if pose_input not in ("spherical", "front"):
-        raise ValueError(f"pose_input: expected 'spherical' or 'front', got {pose_input!r}")
+    if pose_input not in ("spherical", "front", "panorama"):
+        raise ValueError(f"model.pose_input: expected 'spherical', 'front' or 'panorama', got {pose_input!r}")
+    if pose_input == "panorama" and n_lenses != 2:
+        raise ValueError(
+            f"model.pose_input=panorama: needs the two lenses of a 360 rig, got n_lenses={n_lenses}"
+        )
     if not 0 < pose_input_scale <= 1:
         raise ValueError(f"model.pose_input_scale: expected a factor in (0, 1], got {pose_input_scale}")
     size = (int(lens_size[0]), int(lens_size[1]))

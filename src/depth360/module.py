@@ -56,7 +56,7 @@ from depth360.losses import (
     smoothness_loss,
 )
 from depth360.nets import DepthDecoder, PoseNet, ResnetEncoder, depth_to_disp, disp_to_depth
-from depth360.nets.pose import ordered_pose, pose_view
+from depth360.nets.pose import PANORAMA_CAMERA_ERROR, ordered_pose, pose_input_view
 from depth360.utils.checks import validate_batch
 from depth360.utils.rng import seeded_rng
 
@@ -78,7 +78,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         init_depth: the depth (in ``depth_output``'s sense) the untrained network predicts, e.g. the
             median depth of the domain (the decoder's output biases are set to it); None keeps
             monodepth2's init (sigmoid 0.5, i.e. ~2 * min_depth).
-        pose_input: ``spherical`` (both lenses side by side, the full 360 view) or ``front``.
+        pose_input: ``spherical`` (the lenses side by side), ``front``, ``panorama`` (equirectangular).
         pose_input_scale: the pose net sees its images area-resized by this factor (1 = the paper;
             ego-motion needs less resolution than depth, and the pose net's cost falls with its square).
         pose_source: ``net`` (f_pose, the paper) or ``reference``: T_AB taken from the batch's
@@ -139,12 +139,14 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
                 float(depth_to_disp(torch.tensor(float(init_depth)), self.min_depth, self.max_depth))
             )
         # Only networks the objective trains (DDP rejects parameters without gradients).
-        use_pose_net = (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
+        learn_pose = (self.loss_cfg.image or self.loss_cfg.pose) and pose_source == "net"
         self.pose_net = (
-            PoseNet(num_layers, pose_weights, channels_last, checkpoint_pose) if use_pose_net else None
+            PoseNet(num_layers, pose_weights, channels_last, checkpoint_pose) if learn_pose else None
         )
         # The camera of each lens (learned head, known lens, half-sphere or pinhole), buffers its own.
         self.camera: CameraProvider = camera_provider(self.camera_cfg, n_lenses, self.lens_size)
+        if pose_input == "panorama" and self.camera.uses_features:
+            raise ValueError(PANORAMA_CAMERA_ERROR.format(self.camera_cfg.model))
         self.register_buffer("T_fb", self.rig.T_fb(), persistent=False)
         self.register_buffer("T_rf", self.rig.T_rf(), persistent=False)
         self.register_buffer("T_rb", self.rig.T_rb(), persistent=False)
@@ -188,34 +190,33 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         return disp_to_depth(disp, self.min_depth, self.max_depth)[1]
 
     def z_depth(self, depth: torch.Tensor, rays: torch.Tensor) -> torch.Tensor:
-        """The network's depth ``(B, 1, h, w)`` as Z-depth along rays ``(B, 3, h, w)`` scaled to Z = 1.
-
-        For ``depth_output=range``: Z = range / |ray| (the point is ``rays * Z`` either way).
-        """
+        """The network's depth ``(B, 1, h, w)`` as Z along rays ``(B, 3, h, w)`` at Z = 1 (range / |ray|)."""
         if self.depth_output == "z":
             return depth
         return depth / torch.linalg.vector_norm(rays, dim=1, keepdim=True)
 
-    def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+    def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor, cameras=None):
         """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``
-        (:func:`depth360.nets.pose.ordered_pose`: the pair in temporal order, as monodepth2)."""
+        (:func:`~depth360.nets.pose.ordered_pose`); a panorama input reads them through ``cameras``."""
         if self.pose_net is None:
-            raise RuntimeError(
-                "predict_pose: this configuration trains no pose network (loss.image and loss.pose off)"
-            )
-        view = partial(pose_view, front_only=self.pose_input == "front", scale=self.pose_input_scale)
+            raise RuntimeError("predict_pose: no pose network here (loss.image and loss.pose off)")
+        if self.pose_input == "panorama" and not cameras:
+            cameras = self.predict_cameras(None, target.shape[0])
+        view = pose_input_view(self.pose_input, self.pose_input_scale, cameras, self.T_fb[:3, :3])
         return ordered_pose(self.pose_net, view(target), view(source), offset)
 
-    def predict_poses(self, target: torch.Tensor, sources: torch.Tensor, offsets: torch.Tensor):
+    def predict_poses(self, target: torch.Tensor, sources: torch.Tensor, offsets: torch.Tensor, cameras=None):
         """T_AB ``(B, S, 4, 4)`` of a target ``(B, L, 3, h, w)`` and its sources ``(B, S, L, 3, h, w)``."""
-        poses = [self.predict_pose(target, sources[:, s], offsets[:, s]) for s in range(sources.shape[1])]
-        return torch.stack(poses, 1)
+        pose = partial(self.predict_pose, target, cameras=cameras)
+        return torch.stack([pose(sources[:, s], offsets[:, s]) for s in range(sources.shape[1])], 1)
 
     def pose_warmup_losses(self, batch: RealBatch) -> dict[str, torch.Tensor]:
         """J_pose alone, the pose net on the real pairs (``optim.pose_warmup_steps``): it learns to read
         ego-motion from the images before its poses drive J_bimg, and no depth is computed."""
         target_in, sources_in = self.color_aug(batch["target"], batch["sources"])
-        T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
+        pano = self.pose_input == "panorama"  # f_pose reads the frame through the lens
+        cams = self.predict_cameras(None, len(target_in), batch.get("flipped")) if pano else None
+        T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"], cams)
         return {"J_pose": pose_loss(T_AB.flatten(0, 1), batch["T_ref"].flatten(0, 1))}
 
     # ------------------------------------------------------------------ the warps (eq. trans)
@@ -280,7 +281,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         else:
             frozen = self.optim_cfg.pose_frozen(self.global_step)  # held after its warm-up
             with torch.set_grad_enabled(torch.is_grad_enabled() and not frozen):
-                T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"])
+                T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"], cameras)
         losses: dict[str, torch.Tensor] = {}
         j_bimg = j_lbl = j_fcl = j_sm = target.new_zeros(())
         extras: dict[str, Any] = {"cameras": cameras, "disp": disps[0]}
@@ -400,8 +401,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         if "real" in batch and warmup:
             losses.update(self.pose_warmup_losses(batch["real"]))
         elif "real" in batch and (cfg.image or cfg.fcl or cfg.lbl or cfg.pose or cfg.smooth):
-            real, extras = self.real_losses(batch["real"])
-            losses.update(real)
+            losses, extras = self.real_losses(batch["real"])
         if "sim" in batch and cfg.depth and not warmup:
             losses.update(self.sim_losses(batch["sim"]))
         total = self.objective(losses)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator, Sequence
+from functools import partial
 
 import torch
 from torch import nn
@@ -174,8 +175,38 @@ def pose_view(images: torch.Tensor, front_only: bool = False, scale: float = 1.0
     view = images[:, 0] if front_only or images.shape[1] == 1 else torch.cat(list(images.unbind(1)), dim=-1)
     if scale == 1:
         return view
-    size = [max(ENCODER_STRIDE, ENCODER_STRIDE * round(d * scale / ENCODER_STRIDE)) for d in view.shape[-2:]]
-    return torch.nn.functional.interpolate(view, size, mode="area")
+    return torch.nn.functional.interpolate(view, pose_view_size(view.shape[-2:], scale), mode="area")
+
+
+#: The error for ``model.pose_input=panorama`` with a camera predicted from the image.
+PANORAMA_CAMERA_ERROR = (
+    "model.pose_input=panorama: the camera ({}) is predicted from the image features, which the pose net "
+    "does not have; use one that is not (camera=known_builtin, learned_global, learned_ucm, ...)"
+)
+
+
+def pose_input_view(mode: str, scale: float, cameras=None, R_fb: torch.Tensor | None = None):
+    """The function ``images (B, L, 3, h, w) -> (B, 3, H, W)`` that makes f_pose's input: ``mode``
+    ``spherical`` / ``front`` (:func:`pose_view`) or ``panorama`` (the frame as one equirectangular view
+    read through the front and back ``cameras``, :mod:`depth360.geometry.panorama`; ``R_fb`` the
+    front -> back lens rotation), at ``scale`` of the side-by-side view's pixels."""
+    if mode != "panorama":
+        return partial(pose_view, front_only=mode == "front", scale=scale)
+    from depth360.geometry.panorama import panorama_grids, panorama_view
+
+    def view(images: torch.Tensor) -> torch.Tensor:
+        size = pose_view_size((images.shape[-2], images.shape[1] * images.shape[-1]), scale)
+        with torch.no_grad():  # the lens learns from the warps, not through the pose net's input
+            grids = panorama_grids(cameras, R_fb, size)
+        return panorama_view(images, grids)
+
+    return view
+
+
+def pose_view_size(size: Sequence[int], scale: float) -> tuple[int, int]:
+    """``(h, w)`` of the pose net's view of a ``size`` image at ``scale``: multiples of the encoder
+    stride (at least one)."""
+    return tuple(max(ENCODER_STRIDE, ENCODER_STRIDE * round(d * scale / ENCODER_STRIDE)) for d in size)
 
 
 def ordered_pose(

@@ -18,6 +18,9 @@ depth_output: range
 # The untrained network's depth (m, in depth_output's sense): about the median range of indoor
 # scenes, so the first warps are at a plausible scale; null = monodepth2's init (~2 x min_depth).
 init_depth: 2.0
+# What f_pose reads of each frame: spherical (the two lenses side by side, the paper), front (the front
+# lens alone) or panorama (one equirectangular view through the current lens, in which a turn of the
+# robot is a horizontal shift; needs a camera that is not predicted from the image).
 pose_input: spherical
 # The pose net's input resized by this factor (1 = the paper's full resolution).
 pose_input_scale: 1.0
