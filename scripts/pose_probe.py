@@ -62,7 +62,7 @@ def main() -> None:
     data = GSSequenceDataset(root, "train", (128, 128), mode="train", n_g=5, m_r=1, source_frames="both")
     loader = DataLoader(data, batch_size=args.batch, shuffle=True, drop_last=True)
     net = pose_nets.PoseNet(18)
-    view = true_lens_view(args.input, args.scale)
+    views = true_lens_views(args.input, args.scale)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
     batches, window, start = iter(loader), [], time.time()
     for step in range(1, args.steps + 1):
@@ -73,9 +73,10 @@ def main() -> None:
             batch = next(batches)
         target, sources = batch["target"], batch["sources"]
         loss = zero = 0.0
+        view = views(batch)
         for s in range(sources.shape[1]):
             offset = batch["source_offsets"][:, s]
-            view_t, view_s = view(target, batch), view(sources[:, s], batch)
+            view_t, view_s = view(target), view(sources[:, s])
             if args.gap_scaled:
                 before = (offset < 0).view(-1, 1, 1, 1)
                 first, second = torch.where(before, view_s, view_t), torch.where(before, view_t, view_s)
@@ -98,11 +99,12 @@ def main() -> None:
             window = []
 
 
-def true_lens_view(mode: str, scale: float):
-    """``(images, batch) -> f_pose's view`` for ``model.pose_input=mode``; a panorama reads the frame
-    through the ``ladder`` preset's true lenses (conf/camera/known_builtin.yaml), mirrored with the sample."""
+def true_lens_views(mode: str, scale: float):
+    """``batch -> (images -> f_pose's view)`` for ``model.pose_input=mode``; a panorama reads the batch's
+    frames through the ``ladder`` preset's true lenses (conf/camera/known_builtin.yaml), mirrored with
+    each sample."""
     if mode != "panorama":
-        return lambda images, batch: pose_nets.pose_view(images, scale=scale)
+        return lambda batch: pose_nets.pose_input_view(mode, scale)
     import yaml
 
     from depth360.cameras.providers import camera_provider
@@ -116,11 +118,11 @@ def true_lens_view(mode: str, scale: float):
     )
     R_fb = CameraRig().T_fb()[:3, :3]
 
-    def view(images: torch.Tensor, batch: dict) -> torch.Tensor:
-        cameras = provider(None, len(images), batch.get("flipped"))
-        return pose_nets.pose_input_view("panorama", scale, cameras, R_fb)(images)
+    def views(batch: dict):
+        cameras = provider(None, len(batch["target"]), batch.get("flipped"))
+        return pose_nets.pose_input_view("panorama", scale, cameras, R_fb)
 
-    return view
+    return views
 
 
 #: ``|reference yaw|`` bins (degrees) of the evaluation table.

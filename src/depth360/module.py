@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from functools import partial
 from typing import Any
 
 import lightning as L
@@ -196,27 +195,27 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         return depth / torch.linalg.vector_norm(rays, dim=1, keepdim=True)
 
     def predict_pose(self, target: torch.Tensor, source: torch.Tensor, offset: torch.Tensor, cameras=None):
-        """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``
-        (:func:`~depth360.nets.pose.ordered_pose`); a panorama input reads them through ``cameras``."""
+        """T_AB (A^f -> B^f points) for ``(B, L, 3, h, w)`` images and the source ``offset (B,)``."""
+        return self.predict_poses(target, source.unsqueeze(1), offset.unsqueeze(1), cameras)[:, 0]
+
+    def predict_poses(self, target, sources, offsets, cameras=None, flipped=None) -> torch.Tensor:
+        """T_AB ``(B, S, 4, 4)`` of a target ``(B, L, 3, h, w)`` and its sources ``(B, S, L, 3, h, w)``
+        (:func:`~depth360.nets.pose.ordered_pose`); a panorama input reads the frames through ``cameras``
+        (default: the provider's for ``flipped`` samples, which needs no image features)."""
         if self.pose_net is None:
             raise RuntimeError("predict_pose: no pose network here (loss.image and loss.pose off)")
         if self.pose_input == "panorama" and not cameras:
-            cameras = self.predict_cameras(None, target.shape[0])
+            cameras = self.predict_cameras(None, target.shape[0], flipped)
         view = pose_input_view(self.pose_input, self.pose_input_scale, cameras, self.T_fb[:3, :3])
-        return ordered_pose(self.pose_net, view(target), view(source), offset)
-
-    def predict_poses(self, target: torch.Tensor, sources: torch.Tensor, offsets: torch.Tensor, cameras=None):
-        """T_AB ``(B, S, 4, 4)`` of a target ``(B, L, 3, h, w)`` and its sources ``(B, S, L, 3, h, w)``."""
-        pose = partial(self.predict_pose, target, cameras=cameras)
-        return torch.stack([pose(sources[:, s], offsets[:, s]) for s in range(sources.shape[1])], 1)
+        t, net = view(target), self.pose_net  # the target's view once for every source
+        poses = [ordered_pose(net, t, view(sources[:, s]), offsets[:, s]) for s in range(sources.shape[1])]
+        return torch.stack(poses, 1)
 
     def pose_warmup_losses(self, batch: RealBatch) -> dict[str, torch.Tensor]:
         """J_pose alone, the pose net on the real pairs (``optim.pose_warmup_steps``): it learns to read
         ego-motion from the images before its poses drive J_bimg, and no depth is computed."""
         target_in, sources_in = self.color_aug(batch["target"], batch["sources"])
-        pano = self.pose_input == "panorama"  # f_pose reads the frame through the lens
-        cams = self.predict_cameras(None, len(target_in), batch.get("flipped")) if pano else None
-        T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"], cams)
+        T_AB = self.predict_poses(target_in, sources_in, batch["source_offsets"], None, batch.get("flipped"))
         return {"J_pose": pose_loss(T_AB.flatten(0, 1), batch["T_ref"].flatten(0, 1))}
 
     # ------------------------------------------------------------------ the warps (eq. trans)

@@ -194,11 +194,14 @@ def pose_input_view(mode: str, scale: float, cameras=None, R_fb: torch.Tensor | 
         return partial(pose_view, front_only=mode == "front", scale=scale)
     from depth360.geometry.panorama import panorama_grids, panorama_view
 
+    grids: dict[tuple[int, int], tuple] = {}  # by size: one lookup serves every frame of a batch
+
     def view(images: torch.Tensor) -> torch.Tensor:
         size = pose_view_size((images.shape[-2], images.shape[1] * images.shape[-1]), scale)
-        with torch.no_grad():  # the lens learns from the warps, not through the pose net's input
-            grids = panorama_grids(cameras, R_fb, size)
-        return panorama_view(images, grids)
+        if size not in grids:
+            with torch.no_grad():  # the lens learns from the warps, not through the pose net's input
+                grids[size] = panorama_grids(cameras, R_fb, size)
+        return panorama_view(images, grids[size])
 
     return view
 
