@@ -9,6 +9,10 @@ Settings (``--setting``):
   frames 0 / -1 / +1, pose network, auto-masking, smoothness, 4 scales.
 * ``default``: the step of ``make train`` (the default job): the ``full`` step at 64 x 64 per lens,
   4 real + 4 simulator samples.
+* ``full_ladder``: the ``full`` step at the ladder's setting (``schedule=ladder``): 128 x 128 per
+  lens, 4 real samples with a source on each side + 4 simulator samples; add ``--set
+  loss.automask=true --set loss.image_scales=pyramid --set model.pose_input_scale=0.5`` for the
+  schedule's loss and pose input.
 * ``ladder``: the self-supervision ladder's rung-b step (docs/ladder.md): 128 x 128 per lens, batch
   4, two sources, known lens, pose network, auto-masking, J_pose.
 
@@ -45,6 +49,7 @@ SETTINGS = {
     "monodepth2": {"size": (192, 640), "real": 12, "sim": 0, "lenses": 1, "sources": 2},
     "ladder": {"size": (128, 128), "real": 4, "sim": 0, "lenses": 2, "sources": 2},
     "default": {"size": (64, 64), "real": 4, "sim": 4, "lenses": 2, "sources": 1},
+    "full_ladder": {"size": (128, 128), "real": 4, "sim": 4, "lenses": 2, "sources": 2},
 }
 
 

@@ -162,6 +162,47 @@ def test_paper_schedule_changes_the_schedule_only(name, tmp_path):
     assert a == b
 
 
+#: What schedule=ladder sets: the setting of the self-supervision ladder's rung d.
+LADDER_SCHEDULE = [
+    "data.builtin.preset",
+    "data.lens_size",
+    "data.batch_size_real",
+    "data.n_g",
+    "data.source_frames",
+    "model.pose_input_scale",
+    "model.optim.lr",
+    "model.optim.pose_warmup_steps",
+    "model.optim.camera_warmup_steps",
+    "model.optim.camera_lr_scale",
+    "loss.automask",
+    "loss.image_scales",
+    "trainer.max_steps",
+    "trainer.val_check_interval",
+]
+
+
+def test_ladder_schedule_is_rung_ds_setting(tmp_path):
+    """``+experiment=full camera=learned_global schedule=ladder`` (rung e at the ladder's setting) trains
+    as rung d does, and differs from the CPU-sized row only in the schedule's keys."""
+    ladder = compose_train(["+experiment=full", "camera=learned_global", "schedule=ladder"], tmp_path)
+    rung_d = compose_train(["+experiment=selfsup_learned_camera"], tmp_path)
+    row = compose_train(["+experiment=full", "camera=learned_global"], tmp_path)
+    for key in LADDER_SCHEDULE:
+        got, want = (OmegaConf.select(c, key) for c in (ladder, rung_d))
+        got, want = (OmegaConf.to_container(v) if OmegaConf.is_config(v) else v for v in (got, want))
+        assert got == want, f"{key}: schedule=ladder gives {got}, rung d has {want}"
+    assert ladder.data.batch_size_sim == ladder.data.batch_size_real  # the simulator pairs: as many
+    assert ladder.model.lens_size == [128, 128] and ladder.report.schedule == "ladder"
+    a, b = OmegaConf.to_container(ladder), OmegaConf.to_container(row)
+    for key in [*LADDER_SCHEDULE, "data.batch_size_sim", "report.schedule"]:
+        *parents, leaf = key.split(".")
+        for d in (a, b):
+            for p in parents:
+                d = d[p]
+            d.pop(leaf)
+    assert a == b
+
+
 NEW_ROW = "zz_test_new_row"
 
 
