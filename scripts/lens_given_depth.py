@@ -15,6 +15,7 @@ optimum is a compromise of the two, not a lens J_bimg pins down by itself.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -29,6 +30,17 @@ from depth360.metrics import camera_errors
 from depth360.utils.rng import seeded_rng
 
 
+def run_config(run: Path):
+    """The run's saved config with ``paths`` made concrete: its ``${hydra:...}`` values (the run's cwd
+    and output dir) have no Hydra app to read them outside ``train.py``, so they are taken from the
+    run's own ``.hydra/hydra.yaml`` (the cache from ``$DEPTH360_CACHE`` first, as in training)."""
+    cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
+    runtime = OmegaConf.load(run / ".hydra" / "hydra.yaml").hydra.runtime
+    cfg.paths.output_dir = str(run)
+    cfg.paths.cache_dir = os.environ.get("DEPTH360_CACHE") or f"{runtime.cwd}/data_cache"
+    return cfg
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder (with .hydra/config.yaml and checkpoints/)")
@@ -36,11 +48,11 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--every", type=int, default=50)
     ap.add_argument("--terms", default=None, help="comma-separated terms of J to keep (default: all)")
-    ap.add_argument("--cache-dir", default=None, help="the built-in data's cache (default: the run's)")
+    ap.add_argument("--cache-dir", default=None, help="data cache (default: $DEPTH360_CACHE or the run's)")
     ap.add_argument("--threads", type=int, default=1)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    cfg = OmegaConf.load(args.run / ".hydra" / "config.yaml")
+    cfg = run_config(args.run)
     if args.cache_dir is not None:
         cfg.paths.cache_dir = args.cache_dir
     cfg.data.num_workers = 0
