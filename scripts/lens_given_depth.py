@@ -15,12 +15,14 @@ optimum is a compromise of the two, not a lens J_bimg pins down by itself.
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from pathlib import Path
 
 import hydra
 import torch
+from hydra.conf import HydraConf
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import setup_globals
 from omegaconf import OmegaConf
 
 from depth360.cameras.providers import GlobalCamera
@@ -31,13 +33,13 @@ from depth360.utils.rng import seeded_rng
 
 
 def run_config(run: Path):
-    """The run's saved config with ``paths`` made concrete: its ``${hydra:...}`` values (the run's cwd
-    and output dir) have no Hydra app to read them outside ``train.py``, so they are taken from the
-    run's own ``.hydra/hydra.yaml`` (the cache from ``$DEPTH360_CACHE`` first, as in training)."""
+    """The run's saved config, its ``${hydra:...}`` interpolations (``paths``: the run's cwd and output
+    dir) resolved from the run's own ``.hydra/hydra.yaml``: outside ``train.py`` no Hydra app holds them."""
     cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
     runtime = OmegaConf.load(run / ".hydra" / "hydra.yaml").hydra.runtime
-    cfg.paths.output_dir = str(run)
-    cfg.paths.cache_dir = os.environ.get("DEPTH360_CACHE") or f"{runtime.cwd}/data_cache"
+    saved = {"hydra": {"runtime": {"cwd": runtime.cwd, "output_dir": runtime.output_dir}}}
+    setup_globals()  # Hydra's own ``hydra:`` resolver, which reads HydraConfig
+    HydraConfig.instance().set_config(OmegaConf.merge({"hydra": OmegaConf.structured(HydraConf)}, saved))
     return cfg
 
 
