@@ -34,10 +34,11 @@ from depth360.utils.rng import seeded_rng
 
 def run_config(run: Path):
     """The run's saved config, its ``${hydra:...}`` interpolations (``paths``: the run's cwd and output
-    dir) resolved from the run's own ``.hydra/hydra.yaml``: outside ``train.py`` no Hydra app holds them."""
+    dir) resolved: outside ``train.py`` no Hydra app holds them. The output dir is the folder given, not
+    the one ``.hydra/hydra.yaml`` recorded, so a run that was moved or copied still reads its own files."""
     cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
     runtime = OmegaConf.load(run / ".hydra" / "hydra.yaml").hydra.runtime
-    saved = {"hydra": {"runtime": {"cwd": runtime.cwd, "output_dir": runtime.output_dir}}}
+    saved = {"hydra": {"runtime": {"cwd": runtime.cwd, "output_dir": str(run.resolve())}}}
     setup_globals()  # Hydra's own ``hydra:`` resolver, which reads HydraConfig
     HydraConfig.instance().set_config(OmegaConf.merge({"hydra": OmegaConf.structured(HydraConf)}, saved))
     return cfg

@@ -284,3 +284,28 @@ def test_the_default_camera_and_its_optimiser(overrides, camera, flip_mode, lr_s
     groups = {g["name"]: g for g in optimizer.param_groups}
     assert groups["camera"]["lr"] == pytest.approx(cfg.model.optim.lr * lr_scale)
     assert {id(p) for p in groups["camera"]["params"]} == {id(p) for p in model.camera.parameters()}
+
+
+def test_full_learned_lens_is_the_full_j_at_the_ladder_setting_with_the_floor_camera_gradient_cut(tmp_path):
+    """``+experiment=full_learned_lens`` (rung e's recipe) is exactly the command line its results were
+    measured with; only the name and the report block differ."""
+    recipe = compose_train(["+experiment=full_learned_lens"], tmp_path)
+    measured = compose_train(
+        [
+            "+experiment=full",
+            "camera=learned_global",
+            "schedule=ladder",
+            "test_ckpt=last",
+            "loss.fcl_camera_grad=false",
+            "loss.lbl_camera_grad=false",
+            "trainer.max_steps=4000",
+        ],
+        tmp_path,
+    )
+    assert recipe.camera.model == "learned_global"  # not the paper's per-image head that `full` has
+    assert not recipe.loss.fcl_camera_grad and not recipe.loss.lbl_camera_grad and recipe.loss.fcl
+    assert recipe.report.table == "ladder" and recipe.report.schedule == "ladder"
+    a, b = OmegaConf.to_container(recipe), OmegaConf.to_container(measured)
+    for d in (a, b):
+        d.pop("task_name"), d.pop("report")
+    assert a == b

@@ -727,3 +727,29 @@ def test_checkpoint_run_config_sources(tmp_path):
     assert checkpoint_run_config(ckpt).data._target_ == "from.hydra"
     torch.save({**base, "depth360_config": {"data": {"_target_": "from.ckpt"}}}, ckpt)
     assert checkpoint_run_config(ckpt).data._target_ == "from.ckpt"
+
+
+def test_lens_given_depth_reads_a_moved_run_from_where_it_is(tmp_path):
+    """A run folder copied elsewhere resolves ``paths.output_dir`` to the copy, not to where it trained."""
+    import importlib.util
+
+    from hydra.core.hydra_config import HydraConfig
+
+    spec = importlib.util.spec_from_file_location("lens_given_depth", ROOT / "scripts" / "lens_given_depth.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    moved = tmp_path / "moved" / "run"
+    (moved / ".hydra").mkdir(parents=True)
+    (moved / ".hydra" / "config.yaml").write_text(
+        "paths:\n  output_dir: ${hydra:runtime.output_dir}\n  cwd: ${hydra:runtime.cwd}\n"
+    )
+    trained_at = tmp_path / "trained_here"
+    (moved / ".hydra" / "hydra.yaml").write_text(
+        f"hydra:\n  runtime:\n    cwd: {trained_at}\n    output_dir: {trained_at / 'run'}\n"
+    )
+    try:
+        cfg = script.run_config(moved)
+        assert cfg.paths.output_dir == str(moved.resolve())
+        assert cfg.paths.cwd == str(trained_at)  # relative data paths still resolve where it trained
+    finally:
+        HydraConfig.instance().cfg = None
