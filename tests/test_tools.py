@@ -735,7 +735,8 @@ def test_lens_given_depth_reads_a_moved_run_from_where_it_is(tmp_path):
 
     from hydra.core.hydra_config import HydraConfig
 
-    spec = importlib.util.spec_from_file_location("lens_given_depth", ROOT / "scripts" / "lens_given_depth.py")
+    path = ROOT / "scripts" / "lens_given_depth.py"
+    spec = importlib.util.spec_from_file_location("lens_given_depth", path)
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
     moved = tmp_path / "moved" / "run"
