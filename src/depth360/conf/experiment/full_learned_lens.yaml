@@ -6,8 +6,10 @@
 #   python train.py +experiment=full_learned_lens seed=<s>          (about 86 min on 2 CPU cores)
 # Why these differ from the paper's form (`+experiment=full`: the per-image head, both floor gradients):
 # J_fcl and J_lbl see the rays but not the rasterised floor targets, so their gradient into the camera
-# pulls the lens off the truth (4.6 deg / 3.4 deg at 3000 steps); without it the lens meets 1 deg from
-# 3500-4000 steps on. The floor terms still train depth and pose; only their camera gradient is cut.
+# pulls the lens off the truth (4.6 deg / 3.4 deg at 3000 steps); without it the worse lens ends at
+# 0.86, 0.86 and 1.18 deg median on seeds 0-2 at 4000 steps (docs/lens.md): the best measured recipe,
+# not yet the default (the third seed misses 1 deg). The floor terms still train depth and pose; only
+# their camera gradient is cut.
 defaults:
   - full
   - override /camera: learned_global
