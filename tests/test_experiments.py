@@ -299,6 +299,7 @@ def test_full_learned_lens_is_the_full_j_at_the_ladder_setting_with_the_floor_ca
             "loss.fcl_camera_grad=false",
             "loss.lbl_camera_grad=false",
             "trainer.max_steps=4000",
+            "model.optim.decay_steps=[3000,4000]",
         ],
         tmp_path,
     )
@@ -308,4 +309,8 @@ def test_full_learned_lens_is_the_full_j_at_the_ladder_setting_with_the_floor_ca
     a, b = OmegaConf.to_container(recipe), OmegaConf.to_container(measured)
     for d in (a, b):
         d.pop("task_name"), d.pop("report")
+    assert a["model"]["optim"]["decay_steps"] == [3000, "${trainer.max_steps}"]  # ends with the run
+    a["model"]["optim"]["decay_steps"] = list(recipe.model.optim.decay_steps)
     assert a == b
+    longer = compose_train(["+experiment=full_learned_lens", "trainer.max_steps=6000"], tmp_path)
+    assert list(longer.model.optim.decay_steps) == [3000, 6000]

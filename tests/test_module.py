@@ -475,3 +475,49 @@ def test_a_held_camera_starts_adams_state_when_released():
     moved = torch.cat([(p - s).detach()[g.abs() > 1e-5].abs() for p, s, g in zip(camera, start, grads)])
     assert moved.numel() > 0 and torch.allclose(moved, torch.full_like(moved, 1e-3), rtol=1e-2), moved
     m._trainer = None
+
+
+def test_the_rate_anneals_as_a_function_of_the_step_alone():
+    """``optim.decay_steps``: each group's rate is the configured one times a half cosine from 1 at
+    ``start`` to ``decay_final`` at ``end``, set at every optimizer step from the step alone. So a run
+    forked from a checkpoint (whose optimizer carries the old, constant rates) anneals exactly as one
+    trained straight through; ``decay_camera_only`` leaves the networks' rate alone."""
+    import types
+
+    for camera_only in (False, True):
+        optim = {"lr": 1e-3, "camera_lr_scale": 4.0, "decay_steps": [100, 300], "decay_final": 0.1}
+        m = make(camera={"model": "learned_global"}, optim={**optim, "decay_camera_only": camera_only})
+        opt = m.configure_optimizers()
+        groups = {g["name"]: g for g in opt.param_groups}
+        assert set(groups) == {"networks", "camera"}
+        for g in opt.param_groups:
+            g["lr"] = 0.123  # as a checkpoint's optimizer state restores them
+        m._trainer = types.SimpleNamespace(global_step=0, global_rank=0)
+        for step, factor in [(0, 1.0), (100, 1.0), (200, 0.55), (300, 0.1), (5000, 0.1)]:
+            m._trainer.global_step = step
+            m.on_before_optimizer_step(opt)
+            assert groups["camera"]["lr"] == pytest.approx(4e-3 * factor), step
+            assert groups["networks"]["lr"] == pytest.approx(1e-3 * (1.0 if camera_only else factor)), step
+        m._trainer = None
+    # Without decay_steps the rates are left as they are (a StepLR schedule or a checkpoint's).
+    m = make(optim={"lr": 1e-3})
+    opt = m.configure_optimizers()
+    opt.param_groups[0]["lr"] = 0.5
+    m._trainer = types.SimpleNamespace(global_step=10, global_rank=0)
+    m.on_before_optimizer_step(opt)
+    assert opt.param_groups[0]["lr"] == 0.5
+    m._trainer = None
+
+
+@pytest.mark.parametrize(
+    "optim, field",
+    [
+        ({"decay_steps": [300, 100]}, "decay_steps"),
+        ({"decay_steps": [100]}, "decay_steps"),
+        ({"decay_steps": [100, 200], "step_size": 5}, "step_size"),
+        ({"decay_steps": [100, 200], "decay_final": 1.5}, "decay_final"),
+    ],
+)
+def test_a_bad_decay_is_refused_by_name(optim, field):
+    with pytest.raises(ValueError, match=f"model.optim.{field}"):
+        make(optim=optim)

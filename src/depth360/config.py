@@ -8,6 +8,7 @@ mapping (the Hydra config's group) and rejects unknown keys by name.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -204,8 +205,33 @@ class OptimConfig:
     #: velocities are exact (the simulator) J_pose has taught it the motion already, and the joint
     #: steps skip its backward pass (a fifth of rung b's step; docs/ladder.md). False = the paper.
     pose_frozen_after_warmup: bool = False
+    #: ``[start, end]``: from training step ``start`` the rate falls along a half cosine to
+    #: ``decay_final`` times itself at step ``end``, and stays there. At a constant rate the jointly
+    #: learned lens wanders a few tenths of a degree around its optimum (0.86 -> 1.03 -> 1.18 deg over
+    #: the last 1000 steps of one seed of rung e, docs/lens.md); annealing lets it settle. The rate is
+    #: a pure function of the step, with no scheduler state: a run forked from a checkpoint taken
+    #: before ``start`` is the run trained straight through. None = a constant rate (the paper).
+    decay_steps: tuple[int, int] | None = None
+    decay_final: float = 0.0
+    #: Anneal only the camera's rate (the networks' stays at ``lr``).
+    decay_camera_only: bool = False
 
     def __post_init__(self) -> None:
+        if self.decay_steps is not None:
+            steps = tuple(self.decay_steps)
+            if len(steps) != 2 or not all(isinstance(s, int) for s in steps) or not 0 <= steps[0] < steps[1]:
+                raise ValueError(
+                    f"model.optim.decay_steps: expected [start, end] training steps with 0 <= start < end, "
+                    f"got {list(steps)}"
+                )
+            if self.step_size is not None:
+                raise ValueError(
+                    "model.optim.decay_steps and model.optim.step_size are two schedules for one rate; "
+                    "set one of them (step_size=null)"
+                )
+            self.decay_steps = steps
+        if not 0.0 <= self.decay_final <= 1.0:
+            raise ValueError(f"model.optim.decay_final: expected a factor in [0, 1], got {self.decay_final}")
         if self.pose_frozen_after_warmup and self.pose_warmup_steps <= 0:
             raise ValueError(
                 "model.optim.pose_frozen_after_warmup: the pose net would never train; set "
@@ -215,6 +241,26 @@ class OptimConfig:
     def pose_frozen(self, step: int) -> bool:
         """Whether the pose net is held at training step ``step`` (``pose_frozen_after_warmup``)."""
         return self.pose_frozen_after_warmup and step >= self.pose_warmup_steps
+
+    def rate_factor(self, step: int) -> float:
+        """The factor on the rate at training step ``step`` (``decay_steps``; 1 before the decay)."""
+        if self.decay_steps is None or step <= self.decay_steps[0]:
+            return 1.0
+        start, end = self.decay_steps
+        t = min(1.0, (step - start) / (end - start))
+        return self.decay_final + (1.0 - self.decay_final) * 0.5 * (1.0 + math.cos(math.pi * t))
+
+    def set_rates(self, optimizer, step: int) -> None:
+        """Set each group's rate of :meth:`make_optimizer`'s optimizer for training step ``step``: the
+        configured rate times :meth:`rate_factor`. Untouched without ``decay_steps``, so a StepLR
+        schedule or a resumed checkpoint's rates stand."""
+        if self.decay_steps is None:
+            return
+        factor = self.rate_factor(step)
+        for group in optimizer.param_groups:
+            camera = group.get("name") == "camera"
+            base = self.lr * (self.camera_lr_scale if camera else 1.0)
+            group["lr"] = base * (factor if camera or not self.decay_camera_only else 1.0)
 
     def camera_held(self, step: int) -> bool:
         """Whether the learned camera is held at training step ``step`` (``camera_warmup_steps``)."""

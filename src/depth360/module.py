@@ -440,6 +440,7 @@ class Depth360Module(EvaluationHooks, L.LightningModule):
         return self.optim_cfg.make_optimizer(self.parameters(), self.camera.parameters())
 
     def on_before_optimizer_step(self, optimizer) -> None:
+        self.optim_cfg.set_rates(optimizer, self.global_step)  # a function of the step (decay_steps)
         if self.optim_cfg.camera_held(self.global_step):  # no gradient, not a zero one (OptimConfig)
             for p in self.camera.parameters():
                 p.grad = None
