@@ -259,8 +259,11 @@ class OptimConfig:
         factor = self.rate_factor(step)
         for group in optimizer.param_groups:
             camera = group.get("name") == "camera"
-            base = self.lr * (self.camera_lr_scale if camera else 1.0)
-            group["lr"] = base * (factor if camera or not self.decay_camera_only else 1.0)
+            group["lr"] = self.base_rate(camera) * (factor if camera or not self.decay_camera_only else 1.0)
+
+    def base_rate(self, camera: bool) -> float:
+        """The configured rate of the camera's group or the networks'."""
+        return self.lr * (self.camera_lr_scale if camera else 1.0)
 
     def camera_held(self, step: int) -> bool:
         """Whether the learned camera is held at training step ``step`` (``camera_warmup_steps``)."""
@@ -275,7 +278,7 @@ class OptimConfig:
         camera_ids = {id(p) for p in camera}
         groups = [{"params": [p for p in parameters if id(p) not in camera_ids], "name": "networks"}]
         if camera:
-            groups.append({"params": camera, "lr": self.lr * self.camera_lr_scale, "name": "camera"})
+            groups.append({"params": camera, "lr": self.base_rate(True), "name": "camera"})
         # The fused kernel is exact Adam, one pass over the parameters instead of several.
         opt = torch.optim.Adam(groups, lr=self.lr, weight_decay=self.weight_decay, fused=True)
         if self.step_size is None:

@@ -11,7 +11,8 @@
 # 0.86, 0.86 and 1.18 deg median on seeds 0-2 at 4000 steps at a constant rate (docs/lens.md). At a
 # constant rate the lens wanders a few tenths of a degree around its optimum instead of settling; with
 # the rates annealed over steps 3000-4000 seeds 0 and 2 end at 0.93 / 0.88 and 0.76 / 0.62 deg (from
-# 0.86 / 0.84 and 1.18 / 1.12) and the depth improves on both; seed 1 is not measured yet. The floor terms still train depth and pose; only their camera gradient is cut.
+# 0.86 / 0.84 and 1.18 / 1.12) and the depth improves on both; seed 1 is not measured yet. The floor
+# terms still train depth and pose; only their camera gradient is cut.
 defaults:
   - full
   - override /camera: learned_global
